@@ -1,0 +1,391 @@
+"""The grasp controller: the probe/regrasp state machine of paper section 3.
+
+`GraspController` commands the hand-arm's PD-controlled actuators (a desired
+state into the plant) and knows the object only through the tactile sensor's
+outputs. Its phases and their logic are in `drake_wbgrasp.probe`; the maths of
+the errors, gradients and virtual fingers in `grasp_math` and `opposition`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from drake_wbgrasp import grasp_math
+from drake_wbgrasp.kinematics import ActuatedKinematics, damped_least_squares
+from drake_wbgrasp.opposition import OppositionSpace, space_displacements, space_wrench
+from drake_wbgrasp.probe import (
+    ControllerState,
+    Mode,
+    MotionTarget,
+    ProbeSnapshot,
+    closing_step,
+    joints_blocked,
+    proximal_joints,
+    next_mode,
+    palm_approach_done,
+)
+from drake_wbgrasp.scenario import ControllerConfig
+
+# [ours] Resolved-rate motions move contact points no faster than this, m/s,
+# so that fingertips travel well under half a phalanx per 2 ms step
+# (DESIGN.md section 4: faster closing tunnels).
+MAX_POINT_SPEED = 0.10
+# [ours] A resolved-rate motion that cannot get closer (the joints' command
+# moves less than this, rad/s) has reached its kinematic best: end it.
+STALL_JOINT_SPEED = 0.02
+# [ours] After the first palm pad touches, the palm pivots about it this long
+# to bring the second pad down before the fingers close anyway, s.
+PALM_SETTLE_TIME = 0.15
+# [ours] A hand joint whose guard trips holds this far past where it is, so
+# that its phalanx keeps a light touch (about 1 N at 4 N*m/rad gains), rad.
+FINGER_PRESS = 0.02
+# [ours] A region other than the palm pads stops the palm's approach only
+# when it presses this hard, N: the soft fingers yield to lighter touches.
+BLOCKING_FORCE = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class HandDescription:
+    """What the controller knows of the robot (never of the object).
+
+    Attributes:
+        region_names: the tactile regions, in the sensor's order.
+        region_body_index: body index of each region.
+        palm_body_index: the palm's body index.
+        palm_pads: indices (into region_names) of the two palm pads.
+        palm_pad_points: (2, 3) the pads' centres in the palm frame, m.
+        arm_mask: (J,) bool, actuated joints of the arm.
+        closing_direction: (J,) +1/-1 the direction each hand joint closes,
+            0 for joints that do not close (arm, finger yaw).
+        joint_region_mask: (J, R) bool, joint j moves region r.
+    """
+
+    region_names: tuple[str, ...]
+    region_body_index: tuple[int, ...]
+    palm_body_index: int
+    palm_pads: tuple[int, int]
+    palm_pad_points: np.ndarray
+    arm_mask: np.ndarray
+    closing_direction: np.ndarray
+    joint_region_mask: np.ndarray
+
+
+class GraspController(LeafSystem):
+    """Probes the object again and again, descending the net-wrench error.
+
+    Input ports:
+        robot_state: the robot's positions and velocities (plant order), rad
+            and rad/s.
+        tactile_force: per region contact force magnitude, N.
+        tactile_position: per region contact position (3 each), world, m.
+        tactile_normal: per region unit normal (3 each), world.
+        active_space: index of the active opposition space (from the
+            sequencer).
+
+    Output ports:
+        desired_state: commanded positions and velocities of the actuated
+            joints (into the plant's PD-controlled actuators), rad, rad/s.
+        probes_done: number of probes sensed so far.
+        mode: the phase (a `probe.Mode` value).
+        last_probe: the `ProbeSnapshot` of the last probe (or None).
+        space_error: the active space's error at the last probe,
+            N^2 + (N*m)^2.
+
+    State:
+        one abstract `ControllerState` (mode, commands, targets, counters).
+    """
+
+    def __init__(self, *, kinematics: ActuatedKinematics, hand: HandDescription,
+                 spaces: list[OppositionSpace], config: ControllerConfig,
+                 probes: int, initial_command: np.ndarray):
+        super().__init__()
+        self._kin = kinematics
+        self._plant = kinematics.plant
+        # Scratch context for kinematics only; nothing in it outlives a call.
+        self._scratch = self._plant.CreateDefaultContext()
+        self._hand = hand
+        self._spaces = list(spaces)
+        self._config = config
+        self._probes = int(probes)
+        self._bodies = {i: self._plant.get_body(self._body_index(i)) for i in
+                        set(hand.region_body_index) | {hand.palm_body_index}}
+        n_regions = len(hand.region_names)
+        nq = self._plant.num_positions()
+        nv = self._plant.num_velocities()
+        self._lower = kinematics.lower + config.joint_limit_margin
+        self._upper = kinematics.upper - config.joint_limit_margin
+        self._closed = np.where(hand.closing_direction > 0, self._upper, self._lower)
+        self._open = np.where(hand.closing_direction > 0, self._lower, self._upper)
+        self._proximal = proximal_joints(hand.joint_region_mask, hand.closing_direction)
+
+        self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
+        self._force = self.DeclareVectorInputPort("tactile_force", n_regions)
+        self._position = self.DeclareVectorInputPort("tactile_position", 3 * n_regions)
+        self._normal = self.DeclareVectorInputPort("tactile_normal", 3 * n_regions)
+        self._active_space = self.DeclareVectorInputPort("active_space", 1)
+
+        initial = ControllerState(
+            mode=Mode.APPROACH_PALM, phase_start=0.0,
+            qa_command=np.clip(initial_command, self._lower, self._upper),
+            stopped=np.zeros(kinematics.num_actuated, dtype=bool))
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(config.period, 0.0, self._update)
+        na = kinematics.num_actuated
+        self.DeclareVectorOutputPort(
+            "desired_state", 2 * na, self._calc_desired_state,
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+        self.DeclareVectorOutputPort(
+            "probes_done", 1, lambda c, o: o.SetFromVector([self._state(c).probes_done]),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+        self.DeclareVectorOutputPort(
+            "mode", 1, lambda c, o: o.SetFromVector([int(self._state(c).mode)]),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+        self.DeclareAbstractOutputPort(
+            "last_probe", lambda: AbstractValue.Make(None),
+            lambda c, o: o.set_value(self._state(c).last_probe),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+        self.DeclareVectorOutputPort(
+            "space_error", 1, lambda c, o: o.SetFromVector([self._state(c).space_error]),
+            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+
+    # ------------------------------------------------------------------ helpers
+    def _body_index(self, index: int):
+        from pydrake.multibody.tree import BodyIndex
+
+        return BodyIndex(index)
+
+    def _state(self, context) -> ControllerState:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def set_initial_command(self, context, qa: np.ndarray) -> None:
+        """Sets the starting command (the trial's initial configuration)."""
+        state = dataclasses.replace(
+            self._state(context), qa_command=np.clip(qa, self._lower, self._upper))
+        context.get_mutable_abstract_state(self._state_index).set_value(state)
+
+    def _calc_desired_state(self, context, output: BasicVector) -> None:
+        # The commanded rate is fed forward as the desired velocity, so the
+        # PD's damping does not make the joints lag (a lagging arm stores
+        # force that is released into the object when a guard trips).
+        s = self._state(context)
+        rate = s.qa_rate if s.qa_rate is not None else np.zeros_like(s.qa_command)
+        output.SetFromVector(np.concatenate([s.qa_command, rate]))
+
+    def _point_world(self, body_index: int, p_BQ: np.ndarray) -> np.ndarray:
+        body = self._bodies[body_index]
+        return body.body_frame().CalcPoseInWorld(self._scratch).multiply(p_BQ)
+
+    def _resolved_rate(self, qa: np.ndarray, targets, mask: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """One resolved-rate step on the augmented Jacobian (paper eq. 4).
+
+        Returns:
+            (new command, largest point error (m), joint speed (rad/s)).
+        """
+        dt = self._config.period
+        rows, rates, worst = [], [], 0.0
+        for target in targets:
+            body = self._bodies[target.body_index]
+            p_now = body.body_frame().CalcPoseInWorld(self._scratch).multiply(target.p_BQ)
+            error = target.p_WQ_target - p_now
+            worst = max(worst, float(np.linalg.norm(error)))
+            rate = self._config.rate_gain * error
+            speed = np.linalg.norm(rate)
+            if speed > MAX_POINT_SPEED:
+                rate *= MAX_POINT_SPEED / speed
+            rows.append(self._kin.point_jacobian(self._scratch, body.body_frame(), target.p_BQ))
+            rates.append(rate)
+        if not rows:
+            return qa, 0.0, 0.0
+        J = np.vstack(rows)[:, mask]
+        dq = damped_least_squares(J, np.concatenate(rates), self._config.damping)
+        step = np.zeros_like(qa)
+        step[mask] = dq * dt
+        new = np.clip(qa + step, self._lower, self._upper)
+        return new, worst, float(np.linalg.norm(dq))
+
+    def _point_velocity_step(self, qa: np.ndarray, points, velocities, mask) -> np.ndarray:
+        rows = [self._kin.point_jacobian(self._scratch, self._bodies[b].body_frame(), p)
+                for b, p in points]
+        J = np.vstack(rows)[:, mask]
+        dq = damped_least_squares(J, np.concatenate(velocities), self._config.damping)
+        step = np.zeros_like(qa)
+        step[mask] = dq * self._config.period
+        return np.clip(qa + step, self._lower, self._upper)
+
+    # ------------------------------------------------------------------ update
+    def _update(self, context, state):
+        s = self._state(context)
+        if s.mode == Mode.DONE:
+            return EventStatus.ReachedTermination(self, "all probes taken")
+        t = context.get_time()
+        nq = self._plant.num_positions()
+        q = self._robot_state.Eval(context)[:nq]
+        self._plant.SetPositions(self._scratch, self._kin.robot, q)
+        self._qa_measured = self._kin.actuated_positions(q)
+        touching = self._force.Eval(context) > self._config.contact_force_threshold
+        handler = {
+            Mode.APPROACH_PALM: self._approach_palm,
+            Mode.CLOSE_FINGERS: self._close_fingers,
+            Mode.LIFT: self._lift,
+            Mode.DISPLACE: self._displace,
+        }[s.mode]
+        new = handler(context, s, t, touching)
+        rate = (new.qa_command - s.qa_command) / self._config.period
+        if new.mode != s.mode:
+            rate = np.zeros_like(rate)
+        new = dataclasses.replace(new, qa_rate=rate)
+        state.get_mutable_abstract_state(self._state_index).set_value(new)
+        if new.mode == Mode.DONE:
+            return EventStatus.ReachedTermination(self, "all probes taken")
+        return EventStatus.Succeeded()
+
+    def _enter(self, s: ControllerState, mode: Mode, t: float, **changes) -> ControllerState:
+        return dataclasses.replace(s, mode=mode, phase_start=t, **changes)
+
+    def _approach_palm(self, context, s, t, touching):
+        hand, config = self._hand, self._config
+        pads = [touching[i] for i in hand.palm_pads]
+        first = s.first_palm_touch
+        qa_start = s.qa_command
+        others = self._force.Eval(context) > BLOCKING_FORCE
+        others[list(hand.palm_pads)] = False
+        if (any(pads) or others.any()) and first < 0:
+            first = t
+            # The guard trips: take the arm's command back to where the arm
+            # is, so that no force stored in its lag presses on the object.
+            qa_start = np.where(hand.arm_mask, self._qa_measured, s.qa_command)
+        # [ours] Any other region touching blocks the palm: it stops too.
+        if others.any() or palm_approach_done(
+                t, s.phase_start, sum(pads), first, settle_time=PALM_SETTLE_TIME,
+                max_time=config.palm_close_time):
+            return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
+                               qa_command=qa_start, stopped=np.zeros_like(s.stopped))
+        palm = self._bodies[hand.palm_body_index]
+        X_WP = palm.body_frame().CalcPoseInWorld(self._scratch)
+        z_W = X_WP.rotation().col(2)
+        points, velocities = [], []
+        for k, pad in enumerate(hand.palm_pads):
+            points.append((hand.palm_body_index, hand.palm_pad_points[k]))
+            velocities.append(np.zeros(3) if pads[k] else config.palm_speed * z_W)
+        if not any(pads):
+            # The wrist comes along, so the palm translates without turning.
+            points.append((hand.palm_body_index, np.zeros(3)))
+            velocities.append(config.palm_speed * z_W)
+        qa = self._point_velocity_step(qa_start, points, velocities, hand.arm_mask)
+        return dataclasses.replace(s, qa_command=qa, first_palm_touch=first)
+
+    def _close_fingers(self, context, s, t, touching):
+        hand, config = self._hand, self._config
+        blocked = joints_blocked(touching, hand.joint_region_mask)
+        newly = blocked & ~s.stopped & (hand.closing_direction != 0)
+        # A joint that trips its guard holds where it is (light contact).
+        held = self._qa_measured + hand.closing_direction * FINGER_PRESS
+        qa_start = np.where(newly, np.clip(held, self._lower, self._upper), s.qa_command)
+        stopped = s.stopped | blocked
+        qa, stopped = closing_step(qa_start, stopped, hand.closing_direction,
+                                   self._closed, config.finger_speed, config.period,
+                                   self._proximal)
+        closing = hand.closing_direction != 0
+        if stopped[closing].all() or t - s.phase_start >= config.max_phase_time:
+            return self._sense(context, dataclasses.replace(s, qa_command=qa), t, touching)
+        return dataclasses.replace(s, qa_command=qa, stopped=stopped)
+
+    def _sense(self, context, s, t, touching):
+        """Sense, compute the active space's displacement, and start lifting."""
+        hand, config = self._hand, self._config
+        positions = self._position.Eval(context).reshape(-1, 3)
+        normals = self._normal.Eval(context).reshape(-1, 3)
+        forces = self._force.Eval(context)
+        in_contact = [i for i in range(len(hand.region_names))
+                      if touching[i] and np.linalg.norm(normals[i]) > 0.5]
+        space_index = int(round(self._active_space.Eval(context)[0]))
+        space = self._spaces[space_index]
+        sensed = {hand.region_names[i]: (positions[i], normals[i]) for i in in_contact}
+        deltas = space_displacements(
+            space, sensed, step_size=config.step_size, max_step=config.max_step,
+            assumed_radius=config.assumed_radius)
+        f, m = space_wrench(space, sensed)
+        snapshot = ProbeSnapshot(
+            probe=s.probes_done + 1, time=t, space_index=space_index,
+            regions=tuple(hand.region_names[i] for i in in_contact),
+            positions=positions[in_contact].copy(), normals=normals[in_contact].copy(),
+            forces=forces[in_contact].copy(),
+            displacements=np.array([deltas.get(hand.region_names[i], np.zeros(3))
+                                    for i in in_contact]).reshape(-1, 3))
+        probes_done = s.probes_done + 1
+        mode = next_mode(Mode.CLOSE_FINGERS, probes_done=probes_done,
+                         probes_total=self._probes)
+        pending = []
+        for i in in_contact:
+            name = hand.region_names[i]
+            delta = deltas.get(name)
+            if delta is None or not np.any(delta):
+                continue
+            body_index = hand.region_body_index[i]
+            body = self._bodies[body_index]
+            p_BQ = body.body_frame().CalcPoseInWorld(self._scratch).inverse().multiply(
+                positions[i])
+            pending.append((name, body_index, p_BQ, np.asarray(delta)))
+        # Lift: the palm backs off along its normal, keeping its orientation
+        # (three points of the palm move together); hand joints open.
+        palm = self._bodies[hand.palm_body_index]
+        X_WP = palm.body_frame().CalcPoseInWorld(self._scratch)
+        back = -config.lift_distance * X_WP.rotation().col(2)
+        lift_targets = tuple(
+            MotionTarget("palm", hand.palm_body_index, p, X_WP.multiply(p) + back)
+            for p in (hand.palm_pad_points[0], hand.palm_pad_points[1], np.zeros(3)))
+        lift_goal = np.where(
+            hand.closing_direction != 0,
+            np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
+                    self._lower, self._upper),
+            s.qa_command)
+        return self._enter(
+            s, mode, t, probes_done=probes_done, last_probe=snapshot, lift_goal=lift_goal,
+            space_error=float(f @ f + m @ m), targets=lift_targets,
+            pending=tuple(pending), qa_command=s.qa_command)
+
+    def _lift(self, context, s, t, touching):
+        hand, config = self._hand, self._config
+        qa, worst, _ = self._resolved_rate(s.qa_command, s.targets, hand.arm_mask)
+        # Hand joints open toward the goal set at sensing, at twice the
+        # closing rate (opening cannot hit the object).
+        opening = hand.closing_direction != 0
+        max_step = 2 * config.finger_speed * config.period
+        step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
+        qa[opening] = s.qa_command[opening] + step[opening]
+        hand_done = bool(np.all(np.abs(s.lift_goal - qa)[opening] < 1e-6))
+        elapsed = t - s.phase_start
+        if (hand_done and worst < config.motion_tolerance) or elapsed >= config.max_phase_time:
+            targets = []
+            self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa))
+            for name, body_index, p_BQ, delta in s.pending:
+                targets.append(MotionTarget(name, body_index, p_BQ,
+                                            self._point_world(body_index, p_BQ) + delta))
+            return self._enter(s, Mode.DISPLACE, t, qa_command=qa, targets=tuple(targets),
+                               pending=())
+        return dataclasses.replace(s, qa_command=qa)
+
+    def _displace_mask(self, space: OppositionSpace) -> np.ndarray:
+        mask = np.zeros_like(self._hand.arm_mask)
+        if space.move_arm:
+            mask |= self._hand.arm_mask
+        if space.move_hand:
+            mask |= ~self._hand.arm_mask
+        return mask
+
+    def _displace(self, context, s, t, touching):
+        config = self._config
+        space = self._spaces[s.last_probe.space_index]
+        qa, worst, speed = self._resolved_rate(s.qa_command, s.targets,
+                                               self._displace_mask(space))
+        elapsed = t - s.phase_start
+        stalled = elapsed > 2 * config.period and speed < STALL_JOINT_SPEED
+        if not s.targets or worst < config.motion_tolerance or stalled \
+                or elapsed >= config.max_phase_time:
+            return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),
+                               first_palm_touch=-1.0)
+        return dataclasses.replace(s, qa_command=qa)

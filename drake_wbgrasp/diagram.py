@@ -1,0 +1,186 @@
+"""The whole-body grasp diagram: plant, scene graph, tactile sensor, grasp
+controller, opposition-space sequencer and probe logger, every system named.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from drake_wbgrasp.controller import GraspController, HandDescription
+from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf
+from drake_wbgrasp.logger import ProbeLogger
+from drake_wbgrasp.opposition import validate_opposition_space
+from drake_wbgrasp.scenario import Scenario
+from drake_wbgrasp.scene import (
+    ARM_JOINTS,
+    CLOSING_DIRECTION,
+    HAND_PRESHAPE,
+    PALM_BODY,
+    PALM_PADS,
+    TACTILE_REGIONS,
+    Scene,
+    add_scene,
+    models_dir,
+)
+from drake_wbgrasp.sequencer import OppositionSpaceSequencer
+from drake_wbgrasp.tactile import TactileSensor
+
+#: The experiments of paper section 5, as sequencer stages.
+EXPERIMENTS = ("palmar", "thumb-fingers", "proximal-distal")
+
+
+@dataclasses.dataclass
+class GraspDiagram:
+    """The built diagram and handles to its parts."""
+
+    diagram: Diagram
+    scene: Scene
+    kinematics: ActuatedKinematics
+    hand: HandDescription
+    sensor: TactileSensor
+    controller: GraspController
+    sequencer: OppositionSpaceSequencer
+    logger: ProbeLogger
+    preshape: np.ndarray
+
+
+def _resolve_model_text(scenario: Scenario) -> str:
+    url = scenario.model_url
+    prefix = "package://drake_wbgrasp/"
+    path = models_dir() / url[len(prefix):] if url.startswith(prefix) else url
+    return open(path).read()
+
+
+def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescription:
+    """The controller's knowledge of the robot, read from the model."""
+    from pydrake.multibody.tree import JointIndex
+
+    plant = scene.plant
+    inspector = scene.scene_graph.model_inspector()
+    names = kinematics.joint_names
+    region_body_index = tuple(int(plant.GetBodyByName(scene.region_body[r]).index())
+                              for r in TACTILE_REGIONS)
+    palm = plant.GetBodyByName(PALM_BODY)
+    pad_points = []
+    for pad in PALM_PADS:
+        geometry = scene.region_geometry[pad]
+        if scene.region_body[pad] != PALM_BODY:
+            raise ValueError(f"tactile region {pad!r}: must be on body {PALM_BODY!r}")
+        X_BG = inspector.GetPoseInFrame(geometry)
+        half = inspector.GetShape(geometry).size()[2] / 2
+        pad_points.append(X_BG.multiply(np.array([0.0, 0.0, half])))
+    mask = np.zeros((len(names), len(TACTILE_REGIONS)), dtype=bool)
+    for j, joint in enumerate(kinematics.actuated_joints):
+        affected = {int(b) for b in plant.GetBodiesKinematicallyAffectedBy(
+            [JointIndex(int(joint.index()))])}
+        for r, body_index in enumerate(region_body_index):
+            mask[j, r] = body_index in affected
+    return HandDescription(
+        region_names=TACTILE_REGIONS,
+        region_body_index=region_body_index,
+        palm_body_index=int(palm.index()),
+        palm_pads=(TACTILE_REGIONS.index(PALM_PADS[0]), TACTILE_REGIONS.index(PALM_PADS[1])),
+        palm_pad_points=np.array(pad_points),
+        arm_mask=np.array([n in ARM_JOINTS for n in names]),
+        closing_direction=np.array([CLOSING_DIRECTION.get(n, 0.0) for n in names]),
+        joint_region_mask=mask,
+    )
+
+
+def experiment_schedule(scenario: Scenario, experiment: str) -> tuple[list[int], list[int] | None]:
+    """(stages, stage_ends) of an experiment's fixed schedule [paper 5.3]."""
+    index = {space.name: i for i, space in enumerate(scenario.opposition_spaces)}
+    for required in ("palmar", "thumb_fingers"):
+        if required not in index and experiment != "convergence":
+            raise ValueError(
+                f"opposition_spaces: no space named {required!r}: the paper's "
+                f"experiments need 'palmar' and 'thumb_fingers'")
+    if experiment == "palmar":
+        return [index["palmar"]], []
+    if experiment == "thumb-fingers":
+        return [index["thumb_fingers"]], []
+    if experiment == "proximal-distal":
+        return [index["palmar"], index["thumb_fingers"]], [scenario.experiment.switch_probe]
+    if experiment == "convergence":
+        # Beyond the paper: every space in the scenario's order, handing over
+        # when the active one stops improving (paper section 4.3's rule).
+        return list(range(len(scenario.opposition_spaces))), None
+    raise ValueError(
+        f"experiment: {experiment!r}: must be one of {', '.join(EXPERIMENTS)}, convergence")
+
+
+def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
+                        *, meshcat=None) -> GraspDiagram:
+    """Builds the named diagram for one experiment's schedule.
+
+    Raises:
+        ValueError: a bad experiment name, model, or opposition space.
+    """
+    stages, stage_ends = experiment_schedule(scenario, experiment)
+    builder = DiagramBuilder()
+    scene = add_scene(builder, scenario)
+    plant = scene.plant
+    for space in scenario.opposition_spaces:
+        validate_opposition_space(space, set(TACTILE_REGIONS))
+    coupling = coupling_from_sdf(_resolve_model_text(scenario))
+    kinematics = ActuatedKinematics(plant, scene.robot, coupling)
+    hand = describe_hand(scene, kinematics)
+    config = scenario.controller
+
+    sensor = builder.AddNamedSystem("tactile_sensor", TactileSensor(
+        TACTILE_REGIONS, scene.region_geometry, scene.robot_geometries))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    sensor.GetInputPort("contact_results"))
+
+    preshape = np.where(hand.closing_direction > 0, kinematics.lower,
+                        np.where(hand.closing_direction < 0, kinematics.upper, 0.0))
+    for name, value in HAND_PRESHAPE.items():
+        preshape[kinematics.joint_names.index(name)] = value
+    controller = builder.AddNamedSystem("grasp_controller", GraspController(
+        kinematics=kinematics, hand=hand, spaces=scenario.opposition_spaces,
+        config=config, probes=scenario.experiment.probes, initial_command=preshape))
+    builder.Connect(plant.get_state_output_port(scene.robot),
+                    controller.GetInputPort("robot_state"))
+    for port in ("force", "position", "normal"):
+        builder.Connect(sensor.GetOutputPort(port),
+                        controller.GetInputPort(f"tactile_{port}"))
+    builder.Connect(controller.GetOutputPort("desired_state"),
+                    plant.get_desired_state_input_port(scene.robot))
+
+    sequencer = builder.AddNamedSystem("sequencer", OppositionSpaceSequencer(
+        stages=stages, stage_ends=stage_ends, period=config.period))
+    builder.Connect(controller.GetOutputPort("probes_done"),
+                    sequencer.GetInputPort("probes_done"))
+    builder.Connect(controller.GetOutputPort("space_error"),
+                    sequencer.GetInputPort("space_error"))
+    builder.Connect(sequencer.GetOutputPort("active_space"),
+                    controller.GetInputPort("active_space"))
+
+    logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
+        spaces=scenario.opposition_spaces, period=config.period))
+    builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
+    builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))
+    builder.Connect(scene.scene_graph.get_query_output_port(),
+                    logger.GetInputPort("query_object"))
+    builder.Connect(sensor.GetOutputPort("untracked_contacts"),
+                    logger.GetInputPort("untracked_contacts"))
+
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+
+        MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
+
+    for port in ("in_contact", "force", "position", "normal"):
+        builder.ExportOutput(sensor.GetOutputPort(port), f"tactile_{port}")
+    builder.ExportOutput(controller.GetOutputPort("desired_state"), "desired_state")
+    builder.ExportOutput(controller.GetOutputPort("mode"), "controller_mode")
+    builder.ExportOutput(sequencer.GetOutputPort("active_space"), "active_space")
+    builder.ExportOutput(plant.get_state_output_port(scene.robot), "robot_state")
+    diagram = builder.Build()
+    diagram.set_name(f"wbgrasp_{experiment}")
+    return GraspDiagram(diagram=diagram, scene=scene, kinematics=kinematics, hand=hand,
+                        sensor=sensor, controller=controller, sequencer=sequencer,
+                        logger=logger, preshape=preshape)

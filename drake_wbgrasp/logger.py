@@ -1,0 +1,126 @@
+"""The probe logger: one row per probe, as the paper plots them.
+
+[paper section 5] "the results show net force and moment applied by all
+contacts as a function of probe number", whatever the active opposition
+space; the active space's own wrench and error are logged beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from drake_wbgrasp import grasp_math
+from drake_wbgrasp.opposition import OppositionSpace, space_wrench
+from drake_wbgrasp.probe import ProbeSnapshot
+
+
+@dataclasses.dataclass(frozen=True)
+class ProbeLog:
+    """The rows logged so far (immutable; each probe makes a new log).
+
+    Attributes:
+        rows: one dict per probe (see `probe_row`).
+        running_penetration: deepest robot-object penetration seen since the
+            last row, m.
+        running_untracked: most contacts on non-tactile robot geometry seen
+            at once since the last row.
+    """
+
+    rows: tuple = ()
+    running_penetration: float = 0.0
+    running_untracked: int = 0
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: float,
+              untracked_contacts: int = 0) -> dict:
+    """The logged quantities of one probe.
+
+    Keys: probe, opposition_space, net_force (N) and net_moment (N*m) over all
+    contacts in touch, n_contacts, contacts (names joined by ';'),
+    space_net_force and space_net_moment over the active space's virtual
+    fingers, error (the active space's f'f + m'm), sim_time (s),
+    max_penetration (m) and untracked_contacts (contacts on non-tactile robot
+    geometry) over the probe, max_contact_force (N).
+    """
+    k = len(snapshot.regions)
+    if k:
+        f = grasp_math.net_force(snapshot.normals)
+        m = grasp_math.net_moment(snapshot.positions, snapshot.normals)
+    else:
+        f = m = np.zeros(3)
+    sensed = {name: (snapshot.positions[i], snapshot.normals[i])
+              for i, name in enumerate(snapshot.regions)}
+    fs, ms = space_wrench(space, sensed)
+    return {
+        "probe": snapshot.probe,
+        "opposition_space": space.name,
+        "net_force": float(np.linalg.norm(f)),
+        "net_moment": float(np.linalg.norm(m)),
+        "n_contacts": k,
+        "contacts": ";".join(snapshot.regions),
+        "space_net_force": float(np.linalg.norm(fs)),
+        "space_net_moment": float(np.linalg.norm(ms)),
+        "error": float(fs @ fs + ms @ ms),
+        "sim_time": float(snapshot.time),
+        "max_penetration": float(max_penetration),
+        "untracked_contacts": int(untracked_contacts),
+        "max_contact_force": float(snapshot.forces.max()) if k else 0.0,
+    }
+
+
+class ProbeLogger(LeafSystem):
+    """Records one row per probe.
+
+    Input ports:
+        last_probe: the controller's last `ProbeSnapshot`.
+        probes_done: probes sensed so far.
+        query_object: the scene graph's QueryObject (for penetration depth).
+        untracked_contacts: the tactile sensor's count of contacts on
+            non-tactile robot geometry.
+
+    State:
+        one abstract `ProbeLog`.
+    """
+
+    def __init__(self, *, spaces: list[OppositionSpace], period: float):
+        super().__init__()
+        self._spaces = list(spaces)
+        self._last_probe = self.DeclareAbstractInputPort(
+            "last_probe", AbstractValue.Make(None))
+        self._probes_done = self.DeclareVectorInputPort("probes_done", 1)
+        from pydrake.geometry import QueryObject
+
+        self._query = self.DeclareAbstractInputPort(
+            "query_object", AbstractValue.Make(QueryObject()))
+        self._untracked = self.DeclareVectorInputPort("untracked_contacts", 1)
+        self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def log(self, context) -> list[dict]:
+        """The rows logged so far."""
+        return list(context.get_abstract_state(self._log_index).get_value().rows)
+
+    def _update(self, context, state) -> None:
+        # Penetration and untracked contacts are watched at every update
+        # (0.1 ms each), so each row holds the worst of its whole probe.
+        log = context.get_abstract_state(self._log_index).get_value()
+        pairs = self._query.Eval(context).ComputePointPairPenetration()
+        depth = max([log.running_penetration] + [p.depth for p in pairs])
+        untracked = max(log.running_untracked,
+                        int(round(self._untracked.Eval(context)[0])))
+        done = int(round(self._probes_done.Eval(context)[0]))
+        if done > len(log.rows):
+            snapshot = self._last_probe.Eval(context)
+            row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked)
+            log = ProbeLog(rows=log.rows + (row,))
+        else:
+            log = ProbeLog(rows=log.rows, running_penetration=depth,
+                           running_untracked=untracked)
+        state.get_mutable_abstract_state(self._log_index).set_value(log)

@@ -1,0 +1,287 @@
+"""The scenario: one typed, keyword-only schema for everything a run needs.
+
+Loaded with `pydrake.common.yaml.yaml_load_typed` (file, then named entry,
+then inline overrides), which rejects unknown keys. Each class lists its fields
+under `Attributes:` with meaning and units; a test checks that every field is
+documented there.
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlantConfig
+
+from drake_wbgrasp.opposition import OppositionSpace, default_opposition_spaces
+
+
+def _default_plant_config() -> MultibodyPlantConfig:
+    # [ours, DESIGN.md section 4] SAP is needed for PD-controlled actuators and
+    # coupler constraints; 2 ms keeps fingertip travel per step far under half
+    # a phalanx; near-rigid threshold 0 keeps penetration near 0.7 mm.
+    return MultibodyPlantConfig(
+        time_step=0.002,
+        discrete_contact_approximation="sap",
+        contact_model="hydroelastic_with_fallback",
+        sap_near_rigid_threshold=0.0,
+    )
+
+
+@dataclass(kw_only=True)
+class CylinderConfig:
+    """The object: a rigid hydroelastic cylinder welded to the world.
+
+    Attributes:
+        radius: cylinder radius, m (the paper's is 0.04).
+        length: cylinder length along its axis, m.
+        position: centre of the cylinder in the world frame, m [x, y, z].
+        rpy_deg: roll, pitch, yaw of the cylinder frame in the world, degrees;
+            the cylinder's axis is its frame's z.
+        mesh_resolution_hint: hydroelastic mesh resolution of the rigid
+            cylinder, m (DESIGN.md section 4: 10 mm is cheap and accurate).
+        mu: Coulomb friction coefficient of the cylinder surface (static and
+            dynamic).
+    """
+
+    radius: float = 0.04
+    length: float = 0.30
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 90.0, 0.0])
+    mesh_resolution_hint: float = 0.01
+    mu: float = 1.0
+
+
+@dataclass(kw_only=True)
+class RobotStartConfig:
+    """The random initial condition of a trial (paper section 5: "the hand in a
+    random orientation above" the cylinder).
+
+    The palm's groove point (between the two palm pads) is placed above the
+    cylinder's top, palm facing down; then these random terms are drawn from
+    the trial's own generator (scenario seed, trial index), uniformly.
+
+    Attributes:
+        yaw_deg_range: range of the hand's yaw about the vertical, degrees,
+            measured from "fingers across the cylinder's axis"; [-90, 90)
+            covers every relative orientation, the cylinder being symmetric.
+        tilt_deg_max: largest tilt of the palm about each horizontal axis,
+            degrees.
+        offset_along_axis_max: largest offset of the palm along the
+            cylinder's axis, m.
+        offset_across_axis_max: largest horizontal offset across the axis, m.
+        clearance: height of the palm's groove point above the cylinder's top
+            surface at the start, m.
+    """
+
+    yaw_deg_range: list[float] = field(default_factory=lambda: [-90.0, 90.0])
+    tilt_deg_max: float = 10.0
+    offset_along_axis_max: float = 0.02
+    offset_across_axis_max: float = 0.01
+    clearance: float = 0.015
+
+
+@dataclass(kw_only=True)
+class ControllerConfig:
+    """The grasp controller's parameters; the paper gives none of them.
+
+    Attributes:
+        period: controller update period, s (100 Hz: DESIGN.md section 4
+            measured a Python controller at 100 Hz costing about 5 %).
+        contact_force_threshold: contact force above which a tactile region
+            counts as touching ("light contact"), N.
+        step_size: gradient step alpha, m per unit of gradient.
+        max_step: cap on each contact's displacement per probe, m.
+        assumed_radius: radius R of the local-sphere model of the unknown
+            surface used by the force gradient, m.
+        lift_distance: how far the palm backs off along its normal before a
+            displacement, m.
+        finger_lift: how far each hand joint opens before a displacement,
+            rad.
+        palm_speed: speed of the palm's guarded approach, m/s.
+        finger_speed: closing rate of each hand joint, rad/s.
+        joint_limit_margin: commands stay this far inside each joint limit,
+            rad.
+        damping: damping of the damped least-squares resolved-rate solve,
+            m (units of the task error).
+        rate_gain: proportional gain of the resolved-rate loops, 1/s.
+        motion_tolerance: a resolved-rate motion ends when every contact is
+            within this distance of its target, m.
+        max_phase_time: longest time any phase may take before it ends
+            anyway, s.
+        palm_close_time: longest time the palm approaches before the fingers
+            close anyway, s.
+    """
+
+    period: float = 0.01
+    contact_force_threshold: float = 0.05
+    step_size: float = 0.01
+    max_step: float = 0.01
+    assumed_radius: float = 0.05
+    lift_distance: float = 0.01
+    finger_lift: float = 1.5
+    palm_speed: float = 0.04
+    finger_speed: float = 3.0
+    joint_limit_margin: float = 0.01
+    damping: float = 0.01
+    rate_gain: float = 10.0
+    motion_tolerance: float = 0.001
+    max_phase_time: float = 1.5
+    palm_close_time: float = 0.6
+
+
+@dataclass(kw_only=True)
+class ExperimentConfig:
+    """The shape of an experiment (paper section 5).
+
+    Attributes:
+        trials: number of trials, each from its own random start.
+        probes: number of probes (regrasps) per trial.
+        switch_probe: in the proximal-distal experiment, the last probe of
+            the palmar stage; thumb-fingers runs from switch_probe + 1.
+    """
+
+    trials: int = 40
+    probes: int = 40
+    switch_probe: int = 20
+
+
+@dataclass(kw_only=True)
+class Scenario:
+    """Everything one run needs.
+
+    Attributes:
+        seed: the only source of randomness; trial i draws from a generator
+            seeded with (seed, i).
+        plant_config: Drake's MultibodyPlantConfig (time step, SAP, contact
+            model).
+        model_url: the hand-arm model, a package:// URL or a file path.
+        cylinder: the object.
+        robot_start: the random initial condition.
+        controller: the grasp controller's parameters.
+        opposition_spaces: the opposition spaces the sequencer may activate,
+            in proximal-to-distal order (the paper's palmar and
+            thumb-fingers by default).
+        experiment: trials, probes and the switch probe.
+        max_penetration: a trial whose sensed penetration exceeds this fails,
+            m.
+    """
+
+    seed: int = 0
+    plant_config: MultibodyPlantConfig = field(default_factory=_default_plant_config)
+    model_url: str = "package://drake_wbgrasp/sdf/hand_arm.sdf"
+    cylinder: CylinderConfig = field(default_factory=CylinderConfig)
+    robot_start: RobotStartConfig = field(default_factory=RobotStartConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    opposition_spaces: list[OppositionSpace] = field(
+        default_factory=default_opposition_spaces)
+    experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
+    max_penetration: float = 0.003
+
+
+def _check_positive(path: str, value) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"{path}: {value!r}: must be a positive number")
+
+
+def validate_scenario(scenario: Scenario) -> Scenario:
+    """Checks values the schema's types cannot; raises a one-line ValueError."""
+    c = scenario.cylinder
+    for name in ("radius", "length", "mesh_resolution_hint"):
+        _check_positive(f"cylinder.{name}", getattr(c, name))
+    if len(c.position) != 3:
+        raise ValueError(f"cylinder.position: {c.position!r}: must be 3 numbers [x, y, z]")
+    if len(c.rpy_deg) != 3:
+        raise ValueError(f"cylinder.rpy_deg: {c.rpy_deg!r}: must be 3 numbers [r, p, y]")
+    _check_positive("plant_config.time_step", scenario.plant_config.time_step)
+    for f in dataclasses.fields(ControllerConfig):
+        if f.name in ("joint_limit_margin",):
+            continue
+        _check_positive(f"controller.{f.name}", getattr(scenario.controller, f.name))
+    e = scenario.experiment
+    for name in ("trials", "probes"):
+        value = getattr(e, name)
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"experiment.{name}: {value!r}: must be an integer >= 1")
+    if not isinstance(e.switch_probe, int) or not 1 <= e.switch_probe <= e.probes:
+        raise ValueError(
+            f"experiment.switch_probe: {e.switch_probe!r}: must be in 1..{e.probes}")
+    if len(scenario.opposition_spaces) < 1:
+        raise ValueError("opposition_spaces: []: at least one opposition space is needed")
+    _check_positive("max_penetration", scenario.max_penetration)
+    return scenario
+
+
+def _load_step(result, *, filename=None, data=None):
+    """One yaml_load_typed step, with its errors made one-line ValueErrors.
+
+    pydrake's messages name the unknown key but not the field that failed a
+    type conversion, so a failed conversion is retried field by field to
+    find it.
+    """
+    import yaml
+
+    where = filename if filename is not None else "--scenario-text"
+    try:
+        return yaml_load_typed(filename=filename, data=data, defaults=result)
+    except OSError as error:
+        raise ValueError(f"{filename}: {error.strerror}: must be a readable YAML file") from None
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(f"{where}: YAML does not parse{at}: must be valid YAML") from None
+    except (RuntimeError, ValueError, TypeError) as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        field_path = _find_bad_field(result, filename, data)
+        prefix = f"{where}: {field_path}" if field_path else where
+        raise ValueError(f"{prefix}: {first}") from None
+
+
+def _find_bad_field(defaults, filename, data) -> str:
+    """The dotted path of the first field whose value fails to load."""
+    import yaml
+
+    try:
+        tree = yaml.safe_load(open(filename).read() if filename else data)
+    except Exception:
+        return ""
+
+    def walk(obj, node, path):
+        if not isinstance(node, dict) or not dataclasses.is_dataclass(obj):
+            return ""
+        for key, value in node.items():
+            here = f"{path}{key}"
+            if not hasattr(obj, key):
+                return here
+            try:
+                yaml_load_typed(schema=type(obj), data=yaml.safe_dump({key: value}),
+                                defaults=obj)
+            except Exception:
+                deeper = walk(getattr(obj, key), value, here + ".")
+                return deeper or here
+        return ""
+
+    return walk(defaults, tree, "")
+
+
+def load_scenario(*, filename: str | None = None, text: str | None = None,
+                  scenario: Scenario | None = None) -> Scenario:
+    """Loads a scenario: defaults, then `filename`, then inline `text`.
+
+    Raises:
+        ValueError: one line naming what is wrong (unknown key, wrong type,
+            bad value, YAML that does not parse, missing file).
+    """
+    result = scenario if scenario is not None else Scenario()
+    if filename is not None:
+        result = _load_step(result, filename=filename)
+    if text is not None and text.strip():
+        result = _load_step(result, data=text)
+    return validate_scenario(result)
+
+
+def scenario_to_yaml(scenario: Scenario) -> str:
+    """The fully resolved scenario as YAML, loadable by load_scenario."""
+    return yaml_dump_typed(scenario)

@@ -1,0 +1,183 @@
+"""The simulated scene: the hand-arm and the cylinder in one MultibodyPlant.
+
+`add_scene` adds plant and scene graph to a DiagramBuilder: the hand-arm from
+its SDF (via `package://drake_wbgrasp/...`), a rigid hydroelastic cylinder
+welded in place, hand-hand collisions filtered, the robot's gravity off (as if
+gravity-compensated: the paper's simulation was kinematic).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import (
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometrySet,
+    ProximityProperties,
+    AddRigidHydroelasticProperties,
+    AddContactMaterial,
+)
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_wbgrasp.scenario import CylinderConfig, Scenario
+
+#: The hand-arm model's tactile regions: collision geometry names, each on
+#: its own body (see models/sdf/README.md).
+TACTILE_REGIONS: tuple[str, ...] = (
+    "palm_thumb_base",
+    "palm_finger_base",
+    "palm_ulnar",
+    "thumb_proximal",
+    "thumb_distal",
+    "index_proximal",
+    "index_middle",
+    "index_distal",
+    "middle_proximal",
+    "middle_middle",
+    "middle_distal",
+    "ring_proximal",
+    "ring_middle",
+    "ring_distal",
+    "little_proximal",
+    "little_middle",
+    "little_distal",
+)
+
+ROBOT_MODEL_NAME = "hand_arm"
+PALM_BODY = "palm"
+ARM_JOINTS: tuple[str, ...] = (
+    "shoulder_yaw", "shoulder_pitch", "shoulder_roll", "elbow",
+    "forearm_roll", "wrist_pitch", "wrist_yaw",
+)
+
+
+def models_dir() -> Path:
+    """The folder holding package.xml: installed package first, then source."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "models", here.parent / "models"):
+        if (candidate / "package.xml").is_file():
+            return candidate
+    raise FileNotFoundError(
+        f"models: package.xml not found beside {here}: reinstall drake_wbgrasp")
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """A strict Parser that knows `package://drake_wbgrasp/`."""
+    parser = Parser(plant)
+    parser.SetStrictParsing()
+    parser.package_map().Add("drake_wbgrasp", str(models_dir()))
+    return parser
+
+
+@dataclass
+class Scene:
+    """Handles to what `add_scene` added."""
+
+    plant: MultibodyPlant
+    scene_graph: object
+    robot: ModelInstanceIndex
+    cylinder_body_name: str
+    region_geometry: dict[str, object]  # tactile region name -> GeometryId
+    region_body: dict[str, str]  # tactile region name -> body name
+    robot_geometries: list  # every collision geometry of the robot
+
+
+def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig) -> str:
+    instance = plant.AddModelInstance("object")
+    # Welded: the paper's object does not move, so its inertia plays no role.
+    from pydrake.multibody.tree import SpatialInertia, UnitInertia
+
+    body = plant.AddRigidBody(
+        "cylinder", instance,
+        SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidCylinder(
+            config.radius, config.length, [0, 0, 1])))
+    X_WC = RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), config.position)
+    plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WC)
+    shape = Cylinder(config.radius, config.length)
+    props = ProximityProperties()
+    AddRigidHydroelasticProperties(config.mesh_resolution_hint, props)
+    AddContactMaterial(friction=CoulombFriction(config.mu, config.mu), properties=props)
+    plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "cylinder", props)
+    plant.RegisterVisualGeometry(body, RigidTransform(), shape, "cylinder_visual",
+                                 [0.9, 0.4, 0.2, 1.0])
+    return body.name()
+
+
+def add_scene(builder: DiagramBuilder, scenario: Scenario) -> Scene:
+    """Adds the plant and scene graph (finalized) to `builder`.
+
+    Raises:
+        ValueError: the model file is missing, does not parse, or lacks a
+            tactile region.
+    """
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = make_parser(plant)
+    try:
+        (robot,) = parser.AddModels(url=scenario.model_url) if "://" in scenario.model_url \
+            else parser.AddModels(file_name=scenario.model_url)
+    except (RuntimeError, ValueError) as error:
+        first = str(error).strip().splitlines()[0]
+        raise ValueError(f"model_url: {scenario.model_url!r}: {first}") from None
+    cylinder = _add_cylinder(plant, scenario.cylinder)
+    plant.set_gravity_enabled(robot, False)
+    plant.Finalize()
+
+    inspector = scene_graph.model_inspector()
+    region_geometry: dict[str, object] = {}
+    region_body: dict[str, str] = {}
+    robot_geometries = GeometrySet()
+    robot_geometry_list = []
+    for body_index in plant.GetBodyIndices(robot):
+        body = plant.get_body(body_index)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            robot_geometries.Add(geometry_id)
+            robot_geometry_list.append(geometry_id)
+            name = inspector.GetName(geometry_id).split("::")[-1]
+            if name in TACTILE_REGIONS:
+                region_geometry[name] = geometry_id
+                region_body[name] = body.name()
+    missing = [r for r in TACTILE_REGIONS if r not in region_geometry]
+    if missing:
+        raise ValueError(
+            f"model_url: {scenario.model_url!r}: lacks tactile regions {missing}")
+    # The hand may not collide with itself (real hands' pads touch, but the
+    # paper's contacts are robot-object only).
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
+    return Scene(plant=plant, scene_graph=scene_graph, robot=robot,
+                 cylinder_body_name=cylinder, region_geometry=region_geometry,
+                 region_body=region_body, robot_geometries=robot_geometry_list)
+
+#: [ours] The closing law's direction of each hand joint: +1 closes toward
+#: the upper limit, -1 toward the lower; joints not listed do not close
+#: (arm, finger yaw, thumb yoke).
+CLOSING_DIRECTION: dict[str, float] = {
+    "palm_cup_joint": 1.0,
+    "index_proximal_joint": 1.0,
+    "index_middle_joint": 1.0,
+    "middle_proximal_joint": 1.0,
+    "middle_middle_joint": 1.0,
+    "ring_proximal_joint": 1.0,
+    "little_proximal_joint": 1.0,
+    "thumb_proximal_joint": 1.0,
+    "thumb_distal_joint": 1.0,
+}
+
+#: [ours] The hand's shape at the start of a trial (rad); unlisted hand
+#: joints start open. The thumb's yoke starts turned 0.6 rad toward the
+#: wrist, in opposition to the fingers.
+HAND_PRESHAPE: dict[str, float] = {"thumb_yoke": -0.6}
+
+#: The two palm pads of the palmar opposition space [paper Fig. 2b].
+PALM_PADS: tuple[str, str] = ("palm_thumb_base", "palm_finger_base")

@@ -1,0 +1,216 @@
+"""One trial: a seeded random start, N probes, the probe records back.
+
+`TrialRunner` builds each experiment's diagram once and reuses it: a trial
+only makes a fresh context. Trials never raise: a failure comes back as a
+`TrialResult` with status "failed" and the reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import traceback
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.systems.analysis import Simulator, SimulatorStatus
+
+from drake_wbgrasp.diagram import EXPERIMENTS, GraspDiagram, build_grasp_diagram
+from drake_wbgrasp.kinematics import solve_frame_pose
+from drake_wbgrasp.scenario import Scenario
+from drake_wbgrasp.scene import PALM_BODY
+
+# [ours] The IK seed: elbow bent, hand below the shoulder, palm down.
+_IK_SEED = {"shoulder_pitch": -1.0, "elbow": 2.0, "wrist_pitch": 0.5}
+# [ours] A trial may take at most this much sim time per probe before it is
+# stopped as stuck, s.
+MAX_SIM_TIME_PER_PROBE = 4.0
+# [ours] How far past a joint limit the simulated joint may be before the
+# trial counts as broken, rad (SAP enforces limits as compliant constraints).
+JOINT_LIMIT_TOLERANCE = 0.02
+# The simulation is advanced in chunks of this much sim time, s, with the
+# physics invariants checked between chunks.
+CHUNK = 0.25
+
+
+@dataclasses.dataclass
+class TrialResult:
+    """What one trial returns.
+
+    Attributes:
+        experiment: the experiment's name.
+        trial: the trial index.
+        status: "ok" or "failed".
+        message: why it failed ("" when ok).
+        wall_s: wall time of the trial, s.
+        initial_condition: the random start (degrees and metres).
+        physics: invariants measured over the trial.
+        probes: one dict per probe (see `logger.probe_row`).
+    """
+
+    experiment: str
+    trial: int
+    status: str
+    message: str
+    wall_s: float
+    initial_condition: dict
+    physics: dict
+    probes: list
+
+
+def sample_initial_condition(scenario: Scenario, trial: int) -> dict:
+    """The trial's random start; depends only on (scenario.seed, trial)."""
+    rng = np.random.default_rng([int(scenario.seed), int(trial)])
+    start = scenario.robot_start
+    low, high = start.yaw_deg_range
+    return {
+        "yaw_deg": float(rng.uniform(low, high)),
+        "tilt_x_deg": float(rng.uniform(-start.tilt_deg_max, start.tilt_deg_max)),
+        "tilt_y_deg": float(rng.uniform(-start.tilt_deg_max, start.tilt_deg_max)),
+        "offset_along_m": float(rng.uniform(-start.offset_along_axis_max,
+                                            start.offset_along_axis_max)),
+        "offset_across_m": float(rng.uniform(-start.offset_across_axis_max,
+                                             start.offset_across_axis_max)),
+    }
+
+
+def start_palm_pose(scenario: Scenario, initial: dict, p_PG: np.ndarray) -> RigidTransform:
+    """The palm pose X_WP of a start: the palm's groove point G above the
+    cylinder's top, palm facing down, turned by the sampled yaw and tilts.
+
+    Uses the true cylinder pose: this sets up the trial, it is not the
+    controller's knowledge.
+    """
+    c = scenario.cylinder
+    X_WC = RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
+    axis = X_WC.rotation().col(2)
+    up = np.array([0.0, 0.0, 1.0])
+    top = up - (up @ axis) * axis
+    if np.linalg.norm(top) < 1e-6:
+        raise ValueError("cylinder.rpy_deg: the cylinder's axis is vertical: the hand "
+                         "starts above its side, so the axis must not be vertical")
+    top /= np.linalg.norm(top)
+    across = np.cross(axis, top)
+    z_P = -top
+    x_P = across
+    R_nominal = RotationMatrix(np.column_stack([x_P, np.cross(z_P, x_P), z_P]))
+    R_WP = (RotationMatrix.MakeZRotation(0.0)  # placeholder for clarity
+            .multiply(RotationMatrix(_axis_angle(top, math.radians(initial["yaw_deg"]))))
+            .multiply(R_nominal)
+            .multiply(RotationMatrix.MakeXRotation(math.radians(initial["tilt_x_deg"])))
+            .multiply(RotationMatrix.MakeYRotation(math.radians(initial["tilt_y_deg"]))))
+    p_WG = (X_WC.translation() + (c.radius + scenario.robot_start.clearance) * top
+            + initial["offset_along_m"] * axis + initial["offset_across_m"] * across)
+    return RigidTransform(R_WP, p_WG - R_WP.multiply(p_PG))
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    return AngleAxis(angle, axis / np.linalg.norm(axis)).rotation()
+
+
+class TrialRunner:
+    """Runs trials of a scenario, reusing one diagram per experiment."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self._diagrams: dict[str, GraspDiagram] = {}
+
+    def diagram(self, experiment: str) -> GraspDiagram:
+        if experiment not in self._diagrams:
+            self._diagrams[experiment] = build_grasp_diagram(self.scenario, experiment)
+        return self._diagrams[experiment]
+
+    def initial_configuration(self, grasp: GraspDiagram, initial: dict, context) -> np.ndarray:
+        """Actuated joint positions of the start (inverse kinematics)."""
+        plant, kin = grasp.scene.plant, grasp.kinematics
+        pads = grasp.hand.palm_pad_points
+        p_PG = pads.mean(axis=0)
+        X_WP = start_palm_pose(self.scenario, initial, p_PG)
+        seed = grasp.preshape.copy()
+        for name, value in _IK_SEED.items():
+            seed[kin.joint_names.index(name)] = value
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        qa, residual = solve_frame_pose(kin, plant_context, plant.GetFrameByName(PALM_BODY),
+                                        X_WP, seed, grasp.hand.arm_mask)
+        if residual > 1e-4:
+            raise RuntimeError(f"start pose unreachable (IK residual {residual:.3g})")
+        return qa
+
+    def run(self, experiment: str, trial: int) -> TrialResult:
+        """One trial; never raises."""
+        start = time.perf_counter()
+        initial = sample_initial_condition(self.scenario, trial)
+        rows: list = []
+        physics = {"max_penetration_m": float("nan"), "min_joint_limit_margin_rad": float("nan"),
+                   "untracked_contacts": 0}
+        try:
+            if experiment not in EXPERIMENTS and experiment != "convergence":
+                raise ValueError(f"experiment: {experiment!r}: must be one of {EXPERIMENTS}")
+            rows, physics = self._simulate(experiment, initial)
+            status, message = "ok", ""
+        except TrialFailure as failure:
+            rows, physics = failure.rows, failure.physics
+            status, message = "failed", str(failure)
+        except Exception as error:  # a trial never takes the run down with it
+            status = "failed"
+            message = f"{type(error).__name__}: {error}".splitlines()[0]
+            traceback.print_exc()
+        return TrialResult(experiment=experiment, trial=trial, status=status, message=message,
+                           wall_s=time.perf_counter() - start, initial_condition=initial,
+                           physics=physics, probes=rows)
+
+    def _simulate(self, experiment: str, initial: dict):
+        grasp = self.diagram(experiment)
+        diagram, plant, kin = grasp.diagram, grasp.scene.plant, grasp.kinematics
+        context = diagram.CreateDefaultContext()
+        qa = self.initial_configuration(grasp, initial, context)
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        plant.SetPositions(plant_context, grasp.scene.robot, kin.full_positions(qa))
+        grasp.controller.set_initial_command(
+            grasp.controller.GetMyMutableContextFromRoot(context), qa)
+        simulator = Simulator(diagram, context)
+        simulator.Initialize()
+        probes = self.scenario.experiment.probes
+        t_max = MAX_SIM_TIME_PER_PROBE * probes
+        logger_context = grasp.logger.GetMyContextFromRoot(context)
+        lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+        min_margin = math.inf
+        while True:
+            status = simulator.AdvanceTo(min(context.get_time() + CHUNK, t_max))
+            q = plant.GetPositions(plant_context)
+            rows = grasp.logger.log(logger_context)
+            margin = float(np.min(np.minimum(q - lower, upper - q)))
+            min_margin = min(min_margin, margin)
+            physics = {
+                "max_penetration_m": max([r["max_penetration"] for r in rows], default=0.0),
+                "min_joint_limit_margin_rad": min_margin,
+                "untracked_contacts": sum(r["untracked_contacts"] for r in rows),
+            }
+            if not np.all(np.isfinite(plant.GetPositionsAndVelocities(plant_context))):
+                raise TrialFailure("NaN in the plant state", rows, physics)
+            if margin < -JOINT_LIMIT_TOLERANCE:
+                raise TrialFailure(f"joint past its limit by {-margin:.3g} rad", rows, physics)
+            if physics["max_penetration_m"] > self.scenario.max_penetration:
+                raise TrialFailure(
+                    f"penetration {physics['max_penetration_m'] * 1000:.2f} mm > "
+                    f"{self.scenario.max_penetration * 1000:.2f} mm", rows, physics)
+            if len(rows) >= probes:
+                return rows[:probes], physics
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition \
+                    and len(rows) >= probes:
+                return rows, physics
+            if context.get_time() >= t_max:
+                raise TrialFailure(f"only {len(rows)} of {probes} probes in {t_max:g} s sim",
+                                   rows, physics)
+
+
+class TrialFailure(RuntimeError):
+    """A trial stopped for a reason; carries what it had logged."""
+
+    def __init__(self, message: str, rows: list, physics: dict):
+        super().__init__(message)
+        self.rows = rows
+        self.physics = physics

@@ -1,0 +1,136 @@
+"""Scene and tactile sensor: closing the hand on the cylinder is sensed where the surface is."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_wbgrasp.diagram import describe_hand
+from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf, solve_frame_pose
+from drake_wbgrasp.scenario import Scenario, load_scenario
+from drake_wbgrasp.scene import ARM_JOINTS, TACTILE_REGIONS, add_scene, models_dir
+from drake_wbgrasp.tactile import TactileSensor
+
+RADIUS = 0.04
+
+
+FLEXION = 1.2  # rad, commanded to every finger's proximal flexion joint
+# The cylinder's top sits this far past the pads' mean surface point when it
+# rests in the palm's groove (the pads' chord is about 4 cm), plus 1 mm.
+SEAT_DEPTH = 0.0065
+THUMB_FLEXION = 0.5  # rad, the thumb's: it reaches the cylinder's top early
+
+
+def close_hand(flexion=FLEXION):
+    """The hand commanded closed around the (default) cylinder, simulated 0.8 s."""
+    scenario = Scenario()
+    builder = DiagramBuilder()
+    scene = add_scene(builder, scenario)
+    plant = scene.plant
+    kin = ActuatedKinematics(plant, scene.robot, coupling_from_sdf(
+        (models_dir() / "sdf" / "hand_arm.sdf").read_text()))
+    sensor = builder.AddNamedSystem("tactile_sensor", TactileSensor(
+        TACTILE_REGIONS, scene.region_geometry, scene.robot_geometries))
+    builder.Connect(plant.get_contact_results_output_port(), sensor.get_input_port())
+    source = builder.AddSystem(ConstantVectorSource(np.zeros(2 * kin.num_actuated)))
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(scene.robot))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    hand = describe_hand(scene, kin)
+    # Palm down on the cylinder (axis along world x), fingers across it.
+    x_P, z_P = np.array([0, 1.0, 0]), np.array([0, 0, -1.0])
+    R_WP = RotationMatrix(np.column_stack([x_P, np.cross(z_P, x_P), z_P]))
+    p_PG = hand.palm_pad_points.mean(axis=0)
+    X_WP = RigidTransform(R_WP, np.array([0, 0, RADIUS - SEAT_DEPTH]) - R_WP.multiply(p_PG))
+    names = kin.joint_names
+    seed = np.zeros(kin.num_actuated)
+    seed[names.index("shoulder_pitch")], seed[names.index("elbow")] = -1.0, 2.0
+    seed[names.index("wrist_pitch")] = 0.5
+    seed[names.index("thumb_yoke")] = -0.6
+    qa, residual = solve_frame_pose(kin, plant_context, plant.GetFrameByName("palm"), X_WP,
+                                    seed, np.array([n in ARM_JOINTS for n in names]))
+    assert residual < 1e-5
+    plant.SetPositions(plant_context, scene.robot, kin.full_positions(qa))
+    desired = qa.copy()
+    for name in ("index_proximal_joint", "middle_proximal_joint", "ring_proximal_joint",
+                 "little_proximal_joint"):
+        desired[names.index(name)] = flexion
+    desired[names.index("thumb_proximal_joint")] = THUMB_FLEXION
+    source.get_mutable_source_value(source.GetMyMutableContextFromRoot(context)).set_value(
+        np.concatenate([desired, np.zeros_like(desired)]))
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(0.8)
+    return dict(scene=scene, plant=plant, kin=kin, sensor=sensor, context=context,
+                diagram=diagram)
+
+
+@pytest.fixture(scope="module")
+def closed_hand():
+    return close_hand()
+
+
+def test_sensor_reports_several_named_regions(closed_hand):
+    """At least four named regions touch, palm pads and fingers among them."""
+    dut = closed_hand["sensor"]
+    sensed = dut.read(dut.GetMyContextFromRoot(closed_hand["context"]))
+    assert len(sensed) >= 4
+    assert set(sensed) <= set(TACTILE_REGIONS)
+    assert any(name.startswith("palm") for name in sensed)
+    assert any(name.endswith(("distal", "middle", "proximal")) for name in sensed)
+
+
+def test_sensed_positions_and_normals_match_the_true_surface(closed_hand):
+    """Each sensed point is within 2 mm of the cylinder, its normal within 5 deg of inward."""
+    dut = closed_hand["sensor"]
+    sensed = dut.read(dut.GetMyContextFromRoot(closed_hand["context"]))
+    for name, (p_W, n_W) in sensed.items():
+        radial = np.array([0.0, p_W[1], p_W[2]])  # the axis is the world x axis
+        distance = np.linalg.norm(radial)
+        assert abs(distance - RADIUS) < 0.002, (name, distance)
+        n_true = -radial / distance
+        angle = np.degrees(np.arccos(np.clip(n_W @ n_true, -1, 1)))
+        assert angle < 5.0, (name, angle)
+        assert abs(np.linalg.norm(n_W) - 1) < 1e-9
+
+
+def test_forces_are_positive_only_where_in_contact(closed_hand):
+    """force > 0 exactly where in_contact is 1."""
+    dut = closed_hand["sensor"]
+    context = dut.GetMyContextFromRoot(closed_hand["context"])
+    in_contact = dut.GetOutputPort("in_contact").Eval(context)
+    force = dut.GetOutputPort("force").Eval(context)
+    assert np.array_equal(in_contact > 0, force > 0)
+
+
+def test_physics_sanity_after_closing(closed_hand):
+    """No NaN, penetration under 3 mm, joints within their limits, contacts only robot-cylinder."""
+    plant, scene, context = closed_hand["plant"], closed_hand["scene"], closed_hand["context"]
+    plant_context = plant.GetMyContextFromRoot(context)
+    x = plant.GetPositionsAndVelocities(plant_context)
+    assert np.all(np.isfinite(x))
+    q = plant.GetPositions(plant_context)
+    assert np.all(q >= plant.GetPositionLowerLimits() - 0.02)
+    assert np.all(q <= plant.GetPositionUpperLimits() + 0.02)
+    query = scene.scene_graph.get_query_output_port().Eval(
+        scene.scene_graph.GetMyContextFromRoot(context))
+    pairs = query.ComputePointPairPenetration()
+    assert pairs, "the closed hand should touch the cylinder"
+    inspector = query.inspector()
+    for pair in pairs:
+        names = {inspector.GetName(pair.id_A), inspector.GetName(pair.id_B)}
+        assert "object::cylinder" in names
+        assert pair.depth < 0.003
+    untracked = closed_hand["sensor"].GetOutputPort("untracked_contacts").Eval(
+        closed_hand["sensor"].GetMyContextFromRoot(context))
+    assert untracked[0] == 0
+
+
+def test_missing_model_is_a_clear_error():
+    """A model path that does not exist fails with a one-line ValueError naming it."""
+    scenario = load_scenario(text="model_url: /nonexistent/robot.sdf")
+    with pytest.raises(ValueError) as info:
+        add_scene(DiagramBuilder(), scenario)
+    assert "/nonexistent/robot.sdf" in str(info.value) and "\n" not in str(info.value)
