@@ -43,9 +43,14 @@ PALM_SETTLE_TIME = 0.15
 # [ours] A hand joint whose guard trips holds this far past where it is, so
 # that its phalanx keeps a light touch (about 1 N at 4 N*m/rad gains), rad.
 FINGER_PRESS = 0.02
-# [ours] A region other than the palm pads stops the palm's approach only
-# when it presses this hard, N: the soft fingers yield to lighter touches.
-BLOCKING_FORCE = 2.0
+# [ours] A displacement that runs into the object (any region
+# pressing harder than this, N) ends at once, with the arm's command taken
+# back to where the arm is: the motion is a guarded move too.
+GUARD_FORCE = 5.0
+# [ours] When its approach ends the palm presses this much further along its
+# normal, m: with the arm's stiffness a light preload of a few newtons, so
+# that the pads stay in touch while the fingers' reactions push on the hand.
+PALM_PRESS = 0.0005
 
 
 @dataclasses.dataclass(frozen=True)
@@ -247,35 +252,56 @@ class GraspController(LeafSystem):
         return dataclasses.replace(s, mode=mode, phase_start=t, **changes)
 
     def _approach_palm(self, context, s, t, touching):
+        """Guarded approach of the palm along its normal [ours].
+
+        Resolved-rate on the arm: each palm pad not yet touching moves along
+        the palm's normal at palm_speed; every region that touches holds its
+        contact point still, so the palm pivots about it to bring the other
+        pad down. Ends when both pads touch, `PALM_SETTLE_TIME` after the
+        first touch, or after palm_close_time; the arm then presses
+        PALM_PRESS further so that the pads keep a light contact while the
+        fingers close.
+        """
         hand, config = self._hand, self._config
-        pads = [touching[i] for i in hand.palm_pads]
+        pads = [bool(touching[i]) for i in hand.palm_pads]
         first = s.first_palm_touch
         qa_start = s.qa_command
-        others = self._force.Eval(context) > BLOCKING_FORCE
-        others[list(hand.palm_pads)] = False
-        if (any(pads) or others.any()) and first < 0:
+        if touching.any() and first < 0:
             first = t
             # The guard trips: take the arm's command back to where the arm
             # is, so that no force stored in its lag presses on the object.
             qa_start = np.where(hand.arm_mask, self._qa_measured, s.qa_command)
-        # [ours] Any other region touching blocks the palm: it stops too.
-        if others.any() or palm_approach_done(
-                t, s.phase_start, sum(pads), first, settle_time=PALM_SETTLE_TIME,
-                max_time=config.palm_close_time):
-            return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
-                               qa_command=qa_start, stopped=np.zeros_like(s.stopped))
         palm = self._bodies[hand.palm_body_index]
         X_WP = palm.body_frame().CalcPoseInWorld(self._scratch)
         z_W = X_WP.rotation().col(2)
+        done = palm_approach_done(t, s.phase_start, sum(pads), first,
+                                  settle_time=PALM_SETTLE_TIME,
+                                  max_time=config.palm_close_time)
+        speed = config.palm_speed
+        if done:
+            # One last step that presses the palm in by PALM_PRESS.
+            speed = PALM_PRESS / config.period
         points, velocities = [], []
         for k, pad in enumerate(hand.palm_pads):
             points.append((hand.palm_body_index, hand.palm_pad_points[k]))
-            velocities.append(np.zeros(3) if pads[k] else config.palm_speed * z_W)
-        if not any(pads):
+            velocities.append(speed * z_W if (done or not pads[k]) else np.zeros(3))
+        if not touching.any():
             # The wrist comes along, so the palm translates without turning.
             points.append((hand.palm_body_index, np.zeros(3)))
-            velocities.append(config.palm_speed * z_W)
+            velocities.append(speed * z_W)
+        elif not done:
+            positions = self._position.Eval(context).reshape(-1, 3)
+            for i in np.flatnonzero(touching):
+                if i in hand.palm_pads:
+                    continue
+                body_index = hand.region_body_index[i]
+                X_WB = self._bodies[body_index].body_frame().CalcPoseInWorld(self._scratch)
+                points.append((body_index, X_WB.inverse().multiply(positions[i])))
+                velocities.append(np.zeros(3))
         qa = self._point_velocity_step(qa_start, points, velocities, hand.arm_mask)
+        if done:
+            return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
+                               qa_command=qa, stopped=np.zeros_like(s.stopped))
         return dataclasses.replace(s, qa_command=qa, first_palm_touch=first)
 
     def _close_fingers(self, context, s, t, touching):
@@ -369,6 +395,9 @@ class GraspController(LeafSystem):
                                pending=())
         return dataclasses.replace(s, qa_command=qa)
 
+    def _collided(self, context) -> bool:
+        return bool(np.any(self._force.Eval(context) > GUARD_FORCE))
+
     def _displace_mask(self, space: OppositionSpace) -> np.ndarray:
         mask = np.zeros_like(self._hand.arm_mask)
         if space.move_arm:
@@ -384,7 +413,10 @@ class GraspController(LeafSystem):
                                                self._displace_mask(space))
         elapsed = t - s.phase_start
         stalled = elapsed > 2 * config.period and speed < STALL_JOINT_SPEED
-        if not s.targets or worst < config.motion_tolerance or stalled \
+        collided = self._collided(context)
+        if collided:
+            qa = np.clip(self._qa_measured, self._lower, self._upper)
+        if not s.targets or worst < config.motion_tolerance or stalled or collided \
                 or elapsed >= config.max_phase_time:
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),
                                first_palm_touch=-1.0)

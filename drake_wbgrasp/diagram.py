@@ -93,11 +93,13 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
 def experiment_schedule(scenario: Scenario, experiment: str) -> tuple[list[int], list[int] | None]:
     """(stages, stage_ends) of an experiment's fixed schedule [paper 5.3]."""
     index = {space.name: i for i, space in enumerate(scenario.opposition_spaces)}
-    for required in ("palmar", "thumb_fingers"):
-        if required not in index and experiment != "convergence":
+    needs = {"palmar": ("palmar",), "thumb-fingers": ("thumb_fingers",),
+             "proximal-distal": ("palmar", "thumb_fingers")}.get(experiment, ())
+    for required in needs:
+        if required not in index:
             raise ValueError(
-                f"opposition_spaces: no space named {required!r}: the paper's "
-                f"experiments need 'palmar' and 'thumb_fingers'")
+                f"opposition_spaces: no space named {required!r}: experiment "
+                f"{experiment!r} needs {' and '.join(repr(n) for n in needs)}")
     if experiment == "palmar":
         return [index["palmar"]], []
     if experiment == "thumb-fingers":
@@ -119,12 +121,16 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
     Raises:
         ValueError: a bad experiment name, model, or opposition space.
     """
+    for space in scenario.opposition_spaces:
+        validate_opposition_space(space, set(TACTILE_REGIONS))
     stages, stage_ends = experiment_schedule(scenario, experiment)
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     plant = scene.plant
-    for space in scenario.opposition_spaces:
-        validate_opposition_space(space, set(TACTILE_REGIONS))
+    unknown = [r for r in scenario.metric_regions if r not in TACTILE_REGIONS]
+    if unknown:
+        raise ValueError(f"metric_regions: {unknown[0]!r}: must be a tactile region, one of "
+                         f"{', '.join(TACTILE_REGIONS)}")
     coupling = coupling_from_sdf(_resolve_model_text(scenario))
     kinematics = ActuatedKinematics(plant, scene.robot, coupling)
     hand = describe_hand(scene, kinematics)
@@ -160,7 +166,8 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
                     controller.GetInputPort("active_space"))
 
     logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
-        spaces=scenario.opposition_spaces, period=config.period))
+        spaces=scenario.opposition_spaces, period=config.period,
+        metric_regions=scenario.metric_regions))
     builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
     builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))
     builder.Connect(scene.scene_graph.get_query_output_port(),

@@ -38,31 +38,43 @@ class ProbeLog:
         return self
 
 
+def _wrench(positions: np.ndarray, normals: np.ndarray) -> tuple[float, float]:
+    if len(normals) == 0:
+        return 0.0, 0.0
+    f = grasp_math.net_force(normals)
+    m = grasp_math.net_moment(positions, normals)
+    return float(np.linalg.norm(f)), float(np.linalg.norm(m))
+
+
 def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: float,
-              untracked_contacts: int = 0) -> dict:
+              untracked_contacts: int = 0, metric_regions=None) -> dict:
     """The logged quantities of one probe.
 
-    Keys: probe, opposition_space, net_force (N) and net_moment (N*m) over all
-    contacts in touch, n_contacts, contacts (names joined by ';'),
+    Keys: probe, opposition_space, net_force (N) and net_moment (N*m) over the
+    contacts in touch among `metric_regions` (all regions if None; the
+    paper's "all contacts", see Scenario.metric_regions), net_force_all and
+    net_moment_all over every region in touch, n_contacts, contacts (names
+    of every region in touch, joined by ';'),
     space_net_force and space_net_moment over the active space's virtual
     fingers, error (the active space's f'f + m'm), sim_time (s),
     max_penetration (m) and untracked_contacts (contacts on non-tactile robot
     geometry) over the probe, max_contact_force (N).
     """
     k = len(snapshot.regions)
-    if k:
-        f = grasp_math.net_force(snapshot.normals)
-        m = grasp_math.net_moment(snapshot.positions, snapshot.normals)
-    else:
-        f = m = np.zeros(3)
+    chosen = [i for i, name in enumerate(snapshot.regions)
+              if metric_regions is None or name in metric_regions]
+    net_force, net_moment = _wrench(snapshot.positions[chosen], snapshot.normals[chosen])
+    net_force_all, net_moment_all = _wrench(snapshot.positions, snapshot.normals)
     sensed = {name: (snapshot.positions[i], snapshot.normals[i])
               for i, name in enumerate(snapshot.regions)}
     fs, ms = space_wrench(space, sensed)
     return {
         "probe": snapshot.probe,
         "opposition_space": space.name,
-        "net_force": float(np.linalg.norm(f)),
-        "net_moment": float(np.linalg.norm(m)),
+        "net_force": net_force,
+        "net_moment": net_moment,
+        "net_force_all": net_force_all,
+        "net_moment_all": net_moment_all,
         "n_contacts": k,
         "contacts": ";".join(snapshot.regions),
         "space_net_force": float(np.linalg.norm(fs)),
@@ -89,9 +101,11 @@ class ProbeLogger(LeafSystem):
         one abstract `ProbeLog`.
     """
 
-    def __init__(self, *, spaces: list[OppositionSpace], period: float):
+    def __init__(self, *, spaces: list[OppositionSpace], period: float,
+                 metric_regions=None):
         super().__init__()
         self._spaces = list(spaces)
+        self._metric_regions = None if metric_regions is None else frozenset(metric_regions)
         self._last_probe = self.DeclareAbstractInputPort(
             "last_probe", AbstractValue.Make(None))
         self._probes_done = self.DeclareVectorInputPort("probes_done", 1)
@@ -118,7 +132,8 @@ class ProbeLogger(LeafSystem):
         done = int(round(self._probes_done.Eval(context)[0]))
         if done > len(log.rows):
             snapshot = self._last_probe.Eval(context)
-            row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked)
+            row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked,
+                            self._metric_regions)
             log = ProbeLog(rows=log.rows + (row,))
         else:
             log = ProbeLog(rows=log.rows, running_penetration=depth,

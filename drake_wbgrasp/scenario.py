@@ -19,10 +19,13 @@ from drake_wbgrasp.opposition import OppositionSpace, default_opposition_spaces
 
 def _default_plant_config() -> MultibodyPlantConfig:
     # [ours, DESIGN.md section 4] SAP is needed for PD-controlled actuators and
-    # coupler constraints; 2 ms keeps fingertip travel per step far under half
-    # a phalanx; near-rigid threshold 0 keeps penetration near 0.7 mm.
+    # coupler constraints; near-rigid threshold 0 keeps penetration low. 4 ms:
+    # fingertips close at most 0.3 m/s, 1.2 mm a step, a tenth of a distal
+    # phalanx; measured on proximal-distal trial 0 (20 probes), 4 ms gave the
+    # same net-force and net-moment curves as 2 ms (within 0.1 N) at 0.53x
+    # the wall time, penetration 1.5 mm vs 1.1 mm.
     return MultibodyPlantConfig(
-        time_step=0.002,
+        time_step=0.004,
         discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
         sap_near_rigid_threshold=0.0,
@@ -166,6 +169,11 @@ class Scenario:
         experiment: trials, probes and the switch probe.
         max_penetration: a trial whose sensed penetration exceeds this fails,
             m.
+        metric_regions: the tactile regions whose contacts make the
+            "all contacts" net force and moment the paper plots: by default
+            the contacts of the paper's Fig. 2 (the two palm pads, the thumb
+            tip and the fingertips). The logger also records the same over
+            every region in touch (columns *_all).
     """
 
     seed: int = 0
@@ -178,6 +186,9 @@ class Scenario:
         default_factory=default_opposition_spaces)
     experiment: ExperimentConfig = field(default_factory=ExperimentConfig)
     max_penetration: float = 0.003
+    metric_regions: list[str] = field(default_factory=lambda: [
+        "palm_thumb_base", "palm_finger_base", "thumb_distal", "index_distal",
+        "middle_distal", "ring_distal", "little_distal"])
 
 
 def _check_positive(path: str, value) -> None:

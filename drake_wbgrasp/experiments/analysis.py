@@ -39,12 +39,16 @@ PROBE_COLUMNS = (
     "opposition_space",
     "net_force",
     "net_moment",
+    "net_force_all",
+    "net_moment_all",
     "n_contacts",
     "contacts",
     "space_net_force",
     "space_net_moment",
     "error",
     "sim_time",
+    "max_penetration",
+    "untracked_contacts",
 )
 
 # The paper's probe count and switch probe (§5: "40 trials composed of 40

@@ -1,0 +1,61 @@
+"""Closed loop on fixed seeds: palmar lowers net force, thumb-fingers then lowers net moment.
+
+Every trial run here also asserts the physics invariants.
+"""
+
+import numpy as np
+import pytest
+
+from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.trial import TrialRunner, sample_initial_condition
+
+# Trial 2 of seed 0 starts with the fingers 75 deg from across the cylinder's
+# axis (nearly along it): a poorly oriented start.
+POOR_START = 2
+# Trial 5 of seed 0 starts 21 deg from across: a good palmar start.
+GOOD_START = 5
+
+
+@pytest.fixture(scope="module")
+def runner():
+    return TrialRunner(load_scenario(text="experiment: {probes: 16, switch_probe: 10}"))
+
+
+def assert_physics(result, scenario):
+    """No NaN, penetration bounded, joint limits kept, only tactile regions touch."""
+    assert result.status == "ok", result.message
+    for row in result.probes:
+        assert np.isfinite([row["net_force"], row["net_moment"], row["error"]]).all()
+        assert row["max_penetration"] < scenario.max_penetration
+        assert row["untracked_contacts"] == 0
+    assert result.physics["min_joint_limit_margin_rad"] > -0.02
+
+
+def test_starts_are_what_the_tests_assume(runner):
+    """The two seeded starts are a poor and a good palmar orientation."""
+    assert abs(sample_initial_condition(runner.scenario, POOR_START)["yaw_deg"]) > 60
+    assert abs(sample_initial_condition(runner.scenario, GOOD_START)["yaw_deg"]) < 30
+
+
+def test_palmar_lowers_net_force_from_a_poor_start(runner):
+    """Over 10 palmar probes net force falls by more than 1 N and the pads end opposed."""
+    result = runner.run("proximal-distal", POOR_START)
+    assert_physics(result, runner.scenario)
+    palmar = [row for row in result.probes if row["opposition_space"] == "palmar"]
+    assert len(palmar) == 10
+    assert palmar[-1]["net_force"] < palmar[0]["net_force"] - 1.0
+    # Both pads in touch, their normals more than 36 deg apart (|f| < 1.9).
+    assert palmar[-1]["space_net_force"] < 1.9
+    assert "palm_thumb_base" in palmar[-1]["contacts"]
+    assert "palm_finger_base" in palmar[-1]["contacts"]
+
+
+def test_thumb_fingers_lowers_net_moment_after_a_good_palmar_start(runner):
+    """After the switch, the mean net moment of the last 3 probes is below 85 % of the switch's."""
+    result = runner.run("proximal-distal", GOOD_START)
+    assert_physics(result, runner.scenario)
+    rows = result.probes
+    assert [r["opposition_space"] for r in rows] == ["palmar"] * 10 + ["thumb_fingers"] * 6
+    at_switch = rows[9]["net_moment"]
+    last = np.mean([r["net_moment"] for r in rows[-3:]])
+    assert last < 0.85 * at_switch

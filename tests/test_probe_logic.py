@@ -1,0 +1,88 @@
+"""The probe state machine's and the sequencer's pure functions."""
+
+import math
+
+import numpy as np
+
+from drake_wbgrasp.probe import (
+    Mode,
+    closing_step,
+    joints_blocked,
+    next_mode,
+    palm_approach_done,
+    proximal_joints,
+)
+from drake_wbgrasp.sequencer import convergence_step, fixed_stage
+
+
+def test_phases_cycle_and_end_after_the_last_probe():
+    """APPROACH -> CLOSE -> LIFT -> DISPLACE -> APPROACH, and CLOSE -> DONE at the last probe."""
+    assert next_mode(Mode.APPROACH_PALM, probes_done=0, probes_total=3) == Mode.CLOSE_FINGERS
+    assert next_mode(Mode.CLOSE_FINGERS, probes_done=1, probes_total=3) == Mode.LIFT
+    assert next_mode(Mode.LIFT, probes_done=1, probes_total=3) == Mode.DISPLACE
+    assert next_mode(Mode.DISPLACE, probes_done=1, probes_total=3) == Mode.APPROACH_PALM
+    assert next_mode(Mode.CLOSE_FINGERS, probes_done=3, probes_total=3) == Mode.DONE
+
+
+def test_closing_moves_only_free_joints_and_stops_at_limits():
+    """Joints close at the rate toward their limit; stopped or non-closing joints stay put."""
+    q = np.array([0.0, 0.0, 0.5, 1.0])
+    stopped = np.array([False, True, False, False])
+    direction = np.array([1.0, 1.0, -1.0, 0.0])
+    limit = np.array([1.0, 1.0, 0.49, 1.0])
+    new, new_stopped = closing_step(q, stopped, direction, limit, rate=2.0, dt=0.01)
+    np.testing.assert_allclose(new, [0.02, 0.0, 0.49, 1.0])
+    assert new_stopped.tolist() == [False, True, True, False]
+
+
+def test_distal_joint_waits_for_its_proximal_joint():
+    """With the proximal order, a finger's middle joint closes only once its base has stopped."""
+    # joint 0 moves regions {0, 1}; joint 1 moves region {1}: 0 is proximal to 1.
+    mask = np.array([[True, True], [False, True]])
+    direction = np.array([1.0, 1.0])
+    proximal = proximal_joints(mask, direction)
+    assert proximal.tolist() == [[False, False], [True, False]]
+    q = np.zeros(2)
+    limit = np.ones(2)
+    new, _ = closing_step(q, np.array([False, False]), direction, limit, 1.0, 0.1, proximal)
+    np.testing.assert_allclose(new, [0.1, 0.0])
+    new, _ = closing_step(q, np.array([True, False]), direction, limit, 1.0, 0.1, proximal)
+    np.testing.assert_allclose(new, [0.0, 0.1])
+
+
+def test_a_touching_region_blocks_every_joint_that_moves_it():
+    """A proximal phalanx touching stops its joint but not the distal ones."""
+    mask = np.array([[True, True, True], [False, True, True], [False, False, True]])
+    touching = np.array([True, False, False])
+    assert joints_blocked(touching, mask).tolist() == [True, False, False]
+    touching = np.array([False, False, True])
+    assert joints_blocked(touching, mask).tolist() == [True, True, True]
+
+
+def test_palm_approach_ends_on_two_pads_settle_or_timeout():
+    """Two pads end it at once; one pad after the settle time; none after the time limit."""
+    kw = dict(settle_time=0.15, max_time=0.6)
+    assert palm_approach_done(0.1, 0.0, 2, 0.05, **kw)
+    assert not palm_approach_done(0.1, 0.0, 1, 0.05, **kw)
+    assert palm_approach_done(0.21, 0.0, 1, 0.05, **kw)
+    assert not palm_approach_done(0.5, 0.0, 0, -1.0, **kw)
+    assert palm_approach_done(0.6, 0.0, 0, -1.0, **kw)
+
+
+def test_fixed_schedule_is_the_papers_switch():
+    """Probes 1-20 in stage 0, 21 on in stage 1 (paper section 5.3)."""
+    assert [fixed_stage(p, [20]) for p in (1, 20, 21, 40)] == [0, 0, 1, 1]
+    assert fixed_stage(5, []) == 0
+
+
+def test_convergence_schedule_hands_over_after_patience_probes():
+    """The stage advances once the error has not improved for `patience` probes."""
+    stage, best, stale = 0, math.inf, 0
+    kw = dict(num_stages=2, relative_improvement=0.05, patience=2)
+    for error in (4.0, 3.0, 2.99, 2.98):
+        stage, best, stale = convergence_step(stage, best, stale, error, **kw)
+    assert stage == 1 and math.isinf(best)
+    # The last stage never hands over.
+    for error in (1.0, 1.0, 1.0, 1.0):
+        stage, best, stale = convergence_step(stage, best, stale, error, **kw)
+    assert stage == 1
