@@ -14,7 +14,6 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from drake_wbgrasp import grasp_math
 from drake_wbgrasp.kinematics import ActuatedKinematics, damped_least_squares
 from drake_wbgrasp.opposition import OppositionSpace, space_displacements, space_wrench
 from drake_wbgrasp.probe import (
@@ -24,9 +23,9 @@ from drake_wbgrasp.probe import (
     ProbeSnapshot,
     closing_step,
     joints_blocked,
-    proximal_joints,
     next_mode,
     palm_approach_done,
+    proximal_joints,
 )
 from drake_wbgrasp.scenario import ControllerConfig
 
@@ -184,7 +183,8 @@ class GraspController(LeafSystem):
         body = self._bodies[body_index]
         return body.body_frame().CalcPoseInWorld(self._scratch).multiply(p_BQ)
 
-    def _resolved_rate(self, qa: np.ndarray, targets, mask: np.ndarray) -> tuple[np.ndarray, float, float]:
+    def _resolved_rate(self, qa: np.ndarray, targets,
+                       mask: np.ndarray) -> tuple[np.ndarray, float, float]:
         """One resolved-rate step on the augmented Jacobian (paper eq. 4).
 
         Returns:
@@ -230,7 +230,7 @@ class GraspController(LeafSystem):
         nq = self._plant.num_positions()
         q = self._robot_state.Eval(context)[:nq]
         self._plant.SetPositions(self._scratch, self._kin.robot, q)
-        self._qa_measured = self._kin.actuated_positions(q)
+        measured = self._kin.actuated_positions(q)
         touching = self._force.Eval(context) > self._config.contact_force_threshold
         handler = {
             Mode.APPROACH_PALM: self._approach_palm,
@@ -238,20 +238,20 @@ class GraspController(LeafSystem):
             Mode.LIFT: self._lift,
             Mode.DISPLACE: self._displace,
         }[s.mode]
-        new = handler(context, s, t, touching)
+        new = handler(context, s, t, touching, measured)
         rate = (new.qa_command - s.qa_command) / self._config.period
         if new.mode != s.mode:
             rate = np.zeros_like(rate)
         new = dataclasses.replace(new, qa_rate=rate)
         state.get_mutable_abstract_state(self._state_index).set_value(new)
-        if new.mode == Mode.DONE:
-            return EventStatus.ReachedTermination(self, "all probes taken")
+        # Entering DONE is a normal step: the next tick terminates, so that the
+        # logger, ticking with it, still records the last probe.
         return EventStatus.Succeeded()
 
     def _enter(self, s: ControllerState, mode: Mode, t: float, **changes) -> ControllerState:
         return dataclasses.replace(s, mode=mode, phase_start=t, **changes)
 
-    def _approach_palm(self, context, s, t, touching):
+    def _approach_palm(self, context, s, t, touching, measured):
         """Guarded approach of the palm along its normal [ours].
 
         Resolved-rate on the arm: each palm pad not yet touching moves along
@@ -270,7 +270,7 @@ class GraspController(LeafSystem):
             first = t
             # The guard trips: take the arm's command back to where the arm
             # is, so that no force stored in its lag presses on the object.
-            qa_start = np.where(hand.arm_mask, self._qa_measured, s.qa_command)
+            qa_start = np.where(hand.arm_mask, measured, s.qa_command)
         palm = self._bodies[hand.palm_body_index]
         X_WP = palm.body_frame().CalcPoseInWorld(self._scratch)
         z_W = X_WP.rotation().col(2)
@@ -282,7 +282,7 @@ class GraspController(LeafSystem):
             # One last step that presses the palm in by PALM_PRESS.
             speed = PALM_PRESS / config.period
         points, velocities = [], []
-        for k, pad in enumerate(hand.palm_pads):
+        for k in range(len(hand.palm_pads)):
             points.append((hand.palm_body_index, hand.palm_pad_points[k]))
             velocities.append(speed * z_W if (done or not pads[k]) else np.zeros(3))
         if not touching.any():
@@ -304,12 +304,12 @@ class GraspController(LeafSystem):
                                qa_command=qa, stopped=np.zeros_like(s.stopped))
         return dataclasses.replace(s, qa_command=qa, first_palm_touch=first)
 
-    def _close_fingers(self, context, s, t, touching):
+    def _close_fingers(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
         blocked = joints_blocked(touching, hand.joint_region_mask)
         newly = blocked & ~s.stopped & (hand.closing_direction != 0)
         # A joint that trips its guard holds where it is (light contact).
-        held = self._qa_measured + hand.closing_direction * FINGER_PRESS
+        held = measured + hand.closing_direction * FINGER_PRESS
         qa_start = np.where(newly, np.clip(held, self._lower, self._upper), s.qa_command)
         stopped = s.stopped | blocked
         qa, stopped = closing_step(qa_start, stopped, hand.closing_direction,
@@ -374,7 +374,7 @@ class GraspController(LeafSystem):
             space_error=float(f @ f + m @ m), targets=lift_targets,
             pending=tuple(pending), qa_command=s.qa_command)
 
-    def _lift(self, context, s, t, touching):
+    def _lift(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
         qa, worst, _ = self._resolved_rate(s.qa_command, s.targets, hand.arm_mask)
         # Hand joints open toward the goal set at sensing, at twice the
@@ -406,7 +406,7 @@ class GraspController(LeafSystem):
             mask |= ~self._hand.arm_mask
         return mask
 
-    def _displace(self, context, s, t, touching):
+    def _displace(self, context, s, t, touching, measured):
         config = self._config
         space = self._spaces[s.last_probe.space_index]
         qa, worst, speed = self._resolved_rate(s.qa_command, s.targets,
@@ -415,7 +415,7 @@ class GraspController(LeafSystem):
         stalled = elapsed > 2 * config.period and speed < STALL_JOINT_SPEED
         collided = self._collided(context)
         if collided:
-            qa = np.clip(self._qa_measured, self._lower, self._upper)
+            qa = np.clip(measured, self._lower, self._upper)
         if not s.targets or worst < config.motion_tolerance or stalled or collided \
                 or elapsed >= config.max_phase_time:
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),

@@ -12,7 +12,11 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from drake_wbgrasp.controller import GraspController, HandDescription
 from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf
 from drake_wbgrasp.logger import ProbeLogger
-from drake_wbgrasp.opposition import validate_opposition_space
+from drake_wbgrasp.opposition import (
+    order_proximal_to_distal,
+    region_depths_from_plant,
+    validate_opposition_space,
+)
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import (
     ARM_JOINTS,
@@ -90,8 +94,15 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
     )
 
 
-def experiment_schedule(scenario: Scenario, experiment: str) -> tuple[list[int], list[int] | None]:
-    """(stages, stage_ends) of an experiment's fixed schedule [paper 5.3]."""
+def experiment_schedule(scenario: Scenario, experiment: str,
+                        region_depth: dict[str, float] | None = None,
+                        ) -> tuple[list[int], list[int] | None]:
+    """(stages, stage_ends) of an experiment's schedule.
+
+    The paper's three use a fixed schedule [paper 5.3]; "convergence" runs
+    every scenario space ordered proximal to distal from the kinematic tree
+    (`region_depth`, paper 4.3), handing over when the active one converges.
+    """
     index = {space.name: i for i, space in enumerate(scenario.opposition_spaces)}
     needs = {"palmar": ("palmar",), "thumb-fingers": ("thumb_fingers",),
              "proximal-distal": ("palmar", "thumb_fingers")}.get(experiment, ())
@@ -107,26 +118,39 @@ def experiment_schedule(scenario: Scenario, experiment: str) -> tuple[list[int],
     if experiment == "proximal-distal":
         return [index["palmar"], index["thumb_fingers"]], [scenario.experiment.switch_probe]
     if experiment == "convergence":
-        # Beyond the paper: every space in the scenario's order, handing over
-        # when the active one stops improving (paper section 4.3's rule).
-        return list(range(len(scenario.opposition_spaces))), None
+        # Beyond the paper's fixed switch: paper section 4.3's own rule.
+        if region_depth is None:
+            return list(range(len(scenario.opposition_spaces))), None
+        stages = order_proximal_to_distal(scenario.opposition_spaces, region_depth)
+        return [index[space.name] for stage in stages for space in stage], None
     raise ValueError(
         f"experiment: {experiment!r}: must be one of {', '.join(EXPERIMENTS)}, convergence")
 
 
 def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
-                        *, meshcat=None) -> GraspDiagram:
+                        *, meshcat=None, log_commands: bool = False) -> GraspDiagram:
     """Builds the named diagram for one experiment's schedule.
+
+    Args:
+        scenario: the run's scenario.
+        experiment: one of EXPERIMENTS (or "convergence").
+        meshcat: if given, a MeshcatVisualizer is added for it.
+        log_commands: if True, a VectorLogSink named "command_log" records
+            the controller's desired state at every plant step (for replaying
+            the same commands open loop).
 
     Raises:
         ValueError: a bad experiment name, model, or opposition space.
     """
     for space in scenario.opposition_spaces:
         validate_opposition_space(space, set(TACTILE_REGIONS))
-    stages, stage_ends = experiment_schedule(scenario, experiment)
+    experiment_schedule(scenario, experiment)  # rejects a bad name before building
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     plant = scene.plant
+    stages, stage_ends = experiment_schedule(
+        scenario, experiment,
+        region_depths_from_plant(plant, scene.region_body, scene.robot))
     unknown = [r for r in scenario.metric_regions if r not in TACTILE_REGIONS]
     if unknown:
         raise ValueError(f"metric_regions: {unknown[0]!r}: must be a tactile region, one of "
@@ -179,6 +203,12 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
         from pydrake.geometry import MeshcatVisualizer
 
         MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
+    if log_commands:
+        from pydrake.systems.primitives import LogVectorOutput
+
+        command_log = LogVectorOutput(controller.GetOutputPort("desired_state"), builder,
+                                      scenario.plant_config.time_step)
+        command_log.set_name("command_log")
 
     for port in ("in_contact", "force", "position", "normal"):
         builder.ExportOutput(sensor.GetOutputPort(port), f"tactile_{port}")

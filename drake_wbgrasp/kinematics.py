@@ -11,9 +11,9 @@ resolved-motion-rate solve.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex
+from pydrake.multibody.tree import JacobianWrtVariable
 
 
 def damped_least_squares(jacobian: np.ndarray, task_rate: np.ndarray,

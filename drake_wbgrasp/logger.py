@@ -134,7 +134,7 @@ class ProbeLogger(LeafSystem):
             snapshot = self._last_probe.Eval(context)
             row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked,
                             self._metric_regions)
-            log = ProbeLog(rows=log.rows + (row,))
+            log = ProbeLog(rows=(*log.rows, row))
         else:
             log = ProbeLog(rows=log.rows, running_penetration=depth,
                            running_untracked=untracked)

@@ -215,7 +215,7 @@ def space_displacements(
         assumed_radius=assumed_radius,
     )
     result = {}
-    for (members, _, _), displacement in zip(fingers, displacements):
+    for (members, _, _), displacement in zip(fingers, displacements, strict=True):
         for region in members:
             result[region] = displacement.copy()
     return result

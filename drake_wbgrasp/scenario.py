@@ -255,7 +255,10 @@ def _find_bad_field(defaults, filename, data) -> str:
     import yaml
 
     try:
-        tree = yaml.safe_load(open(filename).read() if filename else data)
+        if filename:
+            with open(filename) as f:
+                data = f.read()
+        tree = yaml.safe_load(data)
     except Exception:
         return ""
 

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import (
+    AddContactMaterial,
+    AddRigidHydroelasticProperties,
     CollisionFilterDeclaration,
     Cylinder,
     GeometrySet,
     ProximityProperties,
-    AddRigidHydroelasticProperties,
-    AddContactMaterial,
 )
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser

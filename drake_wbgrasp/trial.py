@@ -95,8 +95,7 @@ def start_palm_pose(scenario: Scenario, initial: dict, p_PG: np.ndarray) -> Rigi
     z_P = -top
     x_P = across
     R_nominal = RotationMatrix(np.column_stack([x_P, np.cross(z_P, x_P), z_P]))
-    R_WP = (RotationMatrix.MakeZRotation(0.0)  # placeholder for clarity
-            .multiply(RotationMatrix(_axis_angle(top, math.radians(initial["yaw_deg"]))))
+    R_WP = (RotationMatrix(_axis_angle(top, math.radians(initial["yaw_deg"])))
             .multiply(R_nominal)
             .multiply(RotationMatrix.MakeXRotation(math.radians(initial["tilt_x_deg"])))
             .multiply(RotationMatrix.MakeYRotation(math.radians(initial["tilt_y_deg"]))))
@@ -114,13 +113,17 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 class TrialRunner:
     """Runs trials of a scenario, reusing one diagram per experiment."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, *, meshcat=None, log_commands: bool = False):
         self.scenario = scenario
+        self._meshcat = meshcat
+        self._log_commands = log_commands
         self._diagrams: dict[str, GraspDiagram] = {}
 
     def diagram(self, experiment: str) -> GraspDiagram:
         if experiment not in self._diagrams:
-            self._diagrams[experiment] = build_grasp_diagram(self.scenario, experiment)
+            self._diagrams[experiment] = build_grasp_diagram(
+                self.scenario, experiment, meshcat=self._meshcat,
+                log_commands=self._log_commands)
         return self._diagrams[experiment]
 
     def initial_configuration(self, grasp: GraspDiagram, initial: dict, context) -> np.ndarray:
@@ -172,6 +175,7 @@ class TrialRunner:
         grasp.controller.set_initial_command(
             grasp.controller.GetMyMutableContextFromRoot(context), qa)
         simulator = Simulator(diagram, context)
+        self.last_simulator = simulator
         simulator.Initialize()
         probes = self.scenario.experiment.probes
         t_max = MAX_SIM_TIME_PER_PROBE * probes
@@ -199,9 +203,9 @@ class TrialRunner:
                     f"{self.scenario.max_penetration * 1000:.2f} mm", rows, physics)
             if len(rows) >= probes:
                 return rows[:probes], physics
-            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition \
-                    and len(rows) >= probes:
-                return rows, physics
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                raise TrialFailure(f"controller ended after {len(rows)} of {probes} probes",
+                                   rows, physics)
             if context.get_time() >= t_max:
                 raise TrialFailure(f"only {len(rows)} of {probes} probes in {t_max:g} s sim",
                                    rows, physics)

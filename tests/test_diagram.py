@@ -1,5 +1,7 @@
 """The whole diagram: named systems, the connections the design card lists, a short trial."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -80,7 +82,7 @@ def test_a_short_trial_logs_every_probe_with_the_schedule():
     assert [row["opposition_space"] for row in result.probes] == [
         "palmar", "palmar", "thumb_fingers"]
     times = [row["sim_time"] for row in result.probes]
-    assert all(b > a for a, b in zip(times, times[1:]))
+    assert all(b > a for a, b in itertools.pairwise(times))
     for row in result.probes:
         assert np.isfinite(row["net_force"]) and np.isfinite(row["net_moment"])
         assert row["n_contacts"] >= 1
@@ -108,3 +110,24 @@ opposition_spaces:
     with pytest.raises(ValueError) as info:
         build_grasp_diagram(load_scenario(text=text), "palmar")
     assert "elbow_pad" in str(info.value)
+
+
+def test_proximal_to_distal_order_from_the_kinematic_tree():
+    """On the real hand-arm the palm is shallower than the fingertips: palmar runs first."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_wbgrasp.diagram import experiment_schedule
+    from drake_wbgrasp.opposition import region_depths_from_plant
+    from drake_wbgrasp.scene import add_scene
+
+    scenario = load_scenario(text=SCENARIO)
+    scene = add_scene(DiagramBuilder(), scenario)
+    depth = region_depths_from_plant(scene.plant, scene.region_body, scene.robot)
+    assert depth["palm_thumb_base"] == depth["palm_finger_base"] == 7  # the arm's 7 joints
+    assert depth["index_distal"] == 11  # + yaw, proximal, middle, distal
+    # Reverse the scenario's order: the tree, not the list, decides.
+    reordered = load_scenario(text=SCENARIO)
+    reordered.opposition_spaces = list(reversed(reordered.opposition_spaces))
+    stages, ends = experiment_schedule(reordered, "convergence", depth)
+    names = [reordered.opposition_spaces[i].name for i in stages]
+    assert names == ["palmar", "thumb_fingers"] and ends is None

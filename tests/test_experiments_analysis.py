@@ -178,6 +178,8 @@ def test_physics_summary():
     assert dut["min_joint_limit_margin_rad"]["value"] == 0.05
     assert dut["non_tactile_contacts"]["value"] == 3.0
     assert dut["non_tactile_contacts"]["n_trials"] == 2
+    assert dut["non_tactile_contacts"]["n_nonzero"] == 2
+    assert "penetration" in dut["max_penetration_m"]["description"]
 
 
 # --- A fake scenario and a fake TrialRunner. ------------------------------------------
@@ -315,6 +317,7 @@ def fake_simulation(monkeypatch):
     monkeypatch.setattr(
         cli, "_make_runner",
         lambda scenario_yaml: FakeTrialRunner(fake_load_scenario(text=scenario_yaml)))
+    monkeypatch.setattr(cli, "_check_simulation", lambda scenario, experiments: None)
     return FakeTrialRunner
 
 
@@ -423,7 +426,9 @@ def test_run_writes_every_output(tmp_path, capsys, fake_simulation, monkeypatch)
     assert fake_simulation.instances == 1  # one runner, reused for every trial
 
     names = {path.name for path in out_dir.iterdir()}
-    assert names == set(cli.OUTPUT_FILES)  # and no temporary files left over
+    assert names == {*cli.OUTPUT_FILES, cli.RECORD_DIR}  # and no temporary files
+    assert sorted(path.name for path in (out_dir / cli.RECORD_DIR).iterdir()) == sorted(
+        [cli.LOCK, cli.MANIFEST] + [f"{e}-{t:05d}.json" for e in EXPERIMENTS for t in range(3)])
     for name in ("fig3a.png", "fig3b.png", "fig4a.png", "fig4b.png", "compare.png"):
         data = (out_dir / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 5000, name
@@ -502,19 +507,68 @@ def test_probes_csv_does_not_depend_on_arrival_order(tmp_path, fake_simulation,
 
 def test_run_one_experiment_skips_other_figures(tmp_path, fake_simulation, capsys):
     """Only the chosen experiment's figures; claims needing others are not run;
-    stale outputs from an earlier run are removed."""
+    a folder holding other files is refused, and --overwrite replaces only the
+    command's own files."""
     out_dir = tmp_path / "out"
     out_dir.mkdir()
     (out_dir / "fig4a.png").write_bytes(b"stale")
     (out_dir / "notes.txt").write_text("not ours")
-    status = cli.run(scenario=fake_load_scenario(text="trials: 2\nprobes: 4\nswitch_probe: 2"),
-                     experiments=["palmar"], out_dir=out_dir, workers=1, progress=False)
+    scenario = fake_load_scenario(text="trials: 2\nprobes: 4\nswitch_probe: 2")
+    with pytest.raises(cli.InputError, match="--overwrite"):
+        cli.run(scenario=scenario, experiments=["palmar"], out_dir=out_dir, workers=1)
+    assert sorted(path.name for path in out_dir.iterdir()) == ["fig4a.png", "notes.txt"]
+    status = cli.run(scenario=scenario, experiments=["palmar"], out_dir=out_dir, workers=1,
+                     progress=False, overwrite=True)
     capsys.readouterr()
     assert status == 0
     names = {path.name for path in out_dir.iterdir()}
     assert {"fig3a.png", "compare.png", "notes.txt"} <= names
     assert not names & {"fig3b.png", "fig4a.png", "fig4b.png"}
+    assert (out_dir / "notes.txt").read_text() == "not ours"
     summary = json.loads((out_dir / "summary.json").read_text())
     holds = {claim["id"]: claim["holds"] for claim in summary["claims"]}
     assert holds["C3"] is None and holds["C6"] is None
     assert "not run" in (out_dir / "report.md").read_text()
+
+
+def test_an_ok_result_with_missing_probes_or_nan_is_failed():
+    """The command does not take a runner's "ok" on trust."""
+    probes = [{"probe": k, "net_force": 1.0, "net_moment": 0.01} for k in (1, 2, 3)]
+    result = {"experiment": "palmar", "trial": 0, "status": "ok", "probes": probes,
+              "physics": {"max_penetration_m": 0.001}}
+    assert cli._result_problem(result, 3) == ""
+    assert cli._result_problem({**result, "probes": probes[:2]}, 3) == (
+        "returned 2 probe rows numbered [1, 2], expected 1..3")
+    bad = [dict(probe) for probe in probes]
+    bad[2]["net_moment"] = math.inf
+    assert cli._result_problem({**result, "probes": bad}, 3) == (
+        "inf in net_moment at probe 3")
+    assert cli._result_problem({**result, "physics": {"max_penetration_m": math.nan}}, 3) == (
+        "nan in physics check max_penetration_m")
+
+
+def test_resume_keeps_finished_trials_and_gives_the_same_files(tmp_path, fake_simulation,
+                                                               monkeypatch, capsys):
+    """A run stopped after 4 trials and resumed writes what one run writes,
+    running only the trials that were not finished."""
+    assert cli.main([*ARGS, "--workers", "1", "--out", str(tmp_path / "one")]) == 1
+    real_run = FakeTrialRunner.run
+    calls = []
+
+    def stop_after_four(self, experiment, trial):
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        calls.append((experiment, trial))
+        return real_run(self, experiment, trial)
+
+    monkeypatch.setattr(FakeTrialRunner, "run", stop_after_four)
+    out_dir = tmp_path / "resumed"
+    assert cli.main([*ARGS, "--workers", "1", "--out", str(out_dir)]) == 130
+    assert "interrupted by SIGINT: 4 of 9 trials finished" in capsys.readouterr().err
+    assert len(analysis.read_csv(out_dir / "trials.csv")) == 4
+    monkeypatch.setattr(FakeTrialRunner, "run", lambda self, experiment, trial: (
+        calls.append((experiment, trial)), real_run(self, experiment, trial))[1])
+    assert cli.main([*ARGS, "--workers", "1", "--out", str(out_dir), "--resume"]) == 1
+    assert len(calls) == 9  # 4 before, 5 after: none twice
+    for name in ("probes.csv", "trials.csv"):
+        assert (out_dir / name).read_bytes() == (tmp_path / "one" / name).read_bytes()

@@ -5,7 +5,8 @@ import re
 
 import pytest
 
-from drake_wbgrasp import opposition, scenario as scenario_module
+from drake_wbgrasp import opposition
+from drake_wbgrasp import scenario as scenario_module
 from drake_wbgrasp.scenario import Scenario, load_scenario, scenario_to_yaml
 
 OUR_SCHEMAS = [

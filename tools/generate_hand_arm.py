@@ -268,8 +268,8 @@ def _phalanges(name, parent, offset_x, *, lengths, flex_axis, middle_driver, dis
     text = ""
     pose = (offset_x, 0, 0, 0, 0, 0) if base is None else (*base, 0, 0, 0)
     previous = parent
-    for index, (segment, length, width, mass) in enumerate(
-            zip(("proximal", "middle", "distal"), lengths, widths, masses)):
+    for segment, length, width, mass in zip(
+            ("proximal", "middle", "distal"), lengths, widths, masses, strict=True):
         body = f"{name}_{segment}"
         box = Box(body, (length, width, width), (length / 2, 0, 0, 0, 0, 0), True, SKIN)
         text += link(body, previous, pose, mass, [box], com=(length / 2, 0, 0))

@@ -616,7 +616,22 @@ def compute_claims(rows: Iterable[Mapping], *, probes: int, switch_probe: int) -
 # --- Physics sanity. -------------------------------------------------------------
 
 
-def physics_summary(trial_rows: Iterable[Mapping], physics_keys: Sequence[str]) -> list[dict]:
+# What each physics check of drake_wbgrasp.trial.TrialRunner measures, for the
+# report (other keys are reported by name alone).
+PHYSICS_DESCRIPTIONS = {
+    "max_penetration_m": "deepest robot-object penetration over the trial, m",
+    "min_joint_limit_margin_rad": "closest approach of any joint to its limit over the "
+                                  "trial, rad (negative: past the limit)",
+    "untracked_contacts": "contacts on robot geometry that is not a tactile region "
+                          "(per probe the most at once, summed over probes)",
+}
+
+
+def physics_summary(
+    trial_rows: Iterable[Mapping],
+    physics_keys: Sequence[str],
+    limits: Mapping[str, str] | None = None,
+) -> list[dict]:
     """Aggregates the trials' physics checks.
 
     A key named "max_..." is aggregated by its maximum, "min_..." by its
@@ -625,13 +640,16 @@ def physics_summary(trial_rows: Iterable[Mapping], physics_keys: Sequence[str]) 
     Args:
         trial_rows: rows of trials.csv (failed trials included).
         physics_keys: the physics columns of trials.csv.
+        limits: optional words on the bound a check enforces, by key.
 
     Returns:
-        One dict per key: key, aggregate ("max", "min" or "sum"), value,
-        n_trials, and worst_trial ("experiment/trial" attaining it, or with the
-        largest count).
+        One dict per key: key, description, limit ("" if none given),
+        aggregate ("max", "min" or "sum"), value, n_trials, n_nonzero (trials
+        with a non-zero value), and worst_trial ("experiment/trial" attaining
+        it, or with the largest count).
     """
     trial_rows = list(trial_rows)
+    limits = dict(limits or {})
     summary = []
     for key in physics_keys:
         reported = [(row, _float(row.get(key))) for row in trial_rows]
@@ -642,8 +660,11 @@ def physics_summary(trial_rows: Iterable[Mapping], physics_keys: Sequence[str]) 
             aggregate = "min"
         else:
             aggregate = "sum"
-        entry = {"key": key, "aggregate": aggregate, "value": math.nan,
-                 "n_trials": len(reported), "worst_trial": ""}
+        entry = {"key": key, "description": PHYSICS_DESCRIPTIONS.get(key, ""),
+                 "limit": limits.get(key, ""), "aggregate": aggregate, "value": math.nan,
+                 "n_trials": len(reported),
+                 "n_nonzero": sum(value != 0.0 for _, value in reported),
+                 "worst_trial": ""}
         if reported:
             values = [value for _, value in reported]
             if aggregate == "min":
@@ -653,7 +674,8 @@ def physics_summary(trial_rows: Iterable[Mapping], physics_keys: Sequence[str]) 
                 worst = int(np.argmax(values))
                 entry["value"] = values[worst] if aggregate == "max" else float(sum(values))
             row = reported[worst][0]
-            entry["worst_trial"] = f"{row['experiment']}/{row['trial']}"
+            if aggregate != "sum" or values[worst] != 0.0:  # No worst of all-zero counts.
+                entry["worst_trial"] = f"{row['experiment']}/{row['trial']}"
         summary.append(entry)
     return summary
 
@@ -661,22 +683,35 @@ def physics_summary(trial_rows: Iterable[Mapping], physics_keys: Sequence[str]) 
 # --- Files. ------------------------------------------------------------------------
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Writes a file through a temporary file in the same folder and os.replace."""
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, durable: bool = False) -> None:
+    """Writes a file through a temporary file in the same folder and os.replace.
+
+    Readers see the old file or the new one, never a part; a process killed
+    mid-write leaves at most a hidden `.<name>.tmp-<pid>` file beside it.
+
+    Args:
+        path: the file to write.
+        data: its new content.
+        durable: also fsync the file before the rename, so that the new content
+            survives a crash of the machine, not only of the process.
+    """
     path = Path(path)
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         with open(temporary, "wb") as stream:
             stream.write(data)
+            if durable:
+                stream.flush()
+                os.fsync(stream.fileno())
         os.replace(temporary, path)
     finally:
         if temporary.exists():
             temporary.unlink()
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+def atomic_write_text(path: str | os.PathLike, text: str, *, durable: bool = False) -> None:
     """Writes UTF-8 text atomically (see atomic_write_bytes)."""
-    atomic_write_bytes(path, text.encode("utf-8"))
+    atomic_write_bytes(path, text.encode("utf-8"), durable=durable)
 
 
 # --- Figures. ----------------------------------------------------------------------
@@ -833,6 +868,7 @@ def build_summary(
     scenario: Mapping,
     figures: Sequence[str],
     wall_s: float | None = None,
+    physics_limits: Mapping[str, str] | None = None,
 ) -> dict:
     """Gathers every number that report.md shows.
 
@@ -846,6 +882,8 @@ def build_summary(
             switch_probe, cylinder_radius_m.
         figures: figure file names written.
         wall_s: the run's wall-clock time, s.
+        physics_limits: words on the bound each physics check enforces, by key
+            (see physics_summary).
 
     Returns:
         A dict of plain values (NaN kept; write_summary turns it into null).
@@ -880,7 +918,7 @@ def build_summary(
         "wall_s": wall_s,
         "trial_wall_s_total": float(np.nansum(trial_wall)) if trial_wall else 0.0,
         "claims": [dict(claim) for claim in claims],
-        "physics": physics_summary(trial_rows, physics_keys),
+        "physics": physics_summary(trial_rows, physics_keys, physics_limits),
         "experiments": per_experiment,
         "figures": list(figures),
     }
@@ -997,16 +1035,20 @@ def render_report(summary: Mapping, *, scenario_yaml: str) -> str:
     lines += ["", "## Physics sanity", ""]
     if summary["physics"]:
         lines += [
-            "Over all trials that report each check (max_* by maximum, min_* by "
-            "minimum, counts summed).",
+            "Each trial records these checks (per trial in trials.csv); the table "
+            "aggregates them over all trials that report each (max_* by maximum, "
+            "min_* by minimum, counts summed; failed trials included).",
             "",
-            "| check | aggregate | value | trials | worst trial |",
-            "|---|---|---|---|---|",
+            "| check | what it measures | limit | aggregate | value | trials | "
+            "trials non-zero | worst trial |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for entry in summary["physics"]:
             lines.append(
-                f"| {entry['key']} | {entry['aggregate']} | {_num(entry['value'], 4)} | "
-                f"{entry['n_trials']} | {entry['worst_trial'] or '-'} |"
+                f"| {entry['key']} | {_cell(entry.get('description') or '-')} | "
+                f"{_cell(entry.get('limit') or '-')} | {entry['aggregate']} | "
+                f"{_num(entry['value'], 4)} | {entry['n_trials']} | "
+                f"{entry.get('n_nonzero', '-')} | {entry['worst_trial'] or '-'} |"
             )
     else:
         lines.append("No physics checks were reported.")

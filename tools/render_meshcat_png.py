@@ -1,0 +1,110 @@
+"""Renders docs/meshcat.png: the Meshcat scene of a grasp, headless.
+
+Runs one trial with drake_wbgrasp.visualization (arm-hand, tactile regions,
+cylinder, sensed contacts with normals, net force and moment), writes the
+final scene as Meshcat's static HTML (no recording, so the page shows the
+grasp at the last probe), and screenshots it with a headless chromium:
+
+    apt-get install -y chromium
+    python tools/render_meshcat_png.py [--out docs/meshcat.png]
+
+No test depends on this script or on chromium.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def write_scene_html(path: pathlib.Path, *, experiment: str, trial: int, probes: int,
+                     switch_probe: int, distance: float) -> None:
+    """Runs the trial and writes its final Meshcat scene to `path`."""
+    from pydrake.geometry import Meshcat
+
+    from drake_wbgrasp import visualization
+    from drake_wbgrasp.scenario import load_scenario
+
+    scenario = load_scenario(
+        text=f"experiment: {{probes: {probes}, switch_probe: {switch_probe}}}")
+    meshcat = Meshcat()
+    # A little larger than the live default, for a picture.
+    style = visualization.ContactStyle(point_radius=0.0035, shaft_radius=0.0011,
+                                       normal_length=0.03)
+    runner = visualization.VisualizedTrialRunner(scenario, meshcat, style=style)
+    result = runner.run(experiment, trial)
+    if result.status != "ok":
+        raise SystemExit(f"trial failed: {result.message}")
+    last = result.probes[-1]
+    print(f"{experiment} trial {trial}: probe {last['probe']}, net force "
+          f"{last['net_force']:.2f} N, net moment {last['net_moment']:.3f} N*m, "
+          f"contacts {last['contacts']}")
+    # The grid and the axes clutter a small picture; a see-through cylinder
+    # shows the contacts and normals under the fingers.
+    meshcat.SetProperty("/Grid", "visible", False)
+    meshcat.SetProperty("/Axes", "visible", False)
+    visualization.set_cylinder_opacity(meshcat, scenario, 0.3)
+    # Look at the sensed contacts' centroid, obliquely along the cylinder's
+    # axis from the side the fingers wrap to.
+    snapshot = visualization.last_probe(runner.diagram(experiment), runner.final_context())
+    target = snapshot.positions.mean(axis=0)
+    X_WC = visualization.cylinder_pose(scenario)
+    axis = np.array(X_WC.rotation().col(2))
+    up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
+    up /= np.linalg.norm(up)
+    direction = 0.7 * axis + 0.6 * np.cross(axis, up) + 0.2 * up
+    meshcat.SetCameraPose(target + distance * direction / np.linalg.norm(direction), target)
+    visualization.write_static_html(meshcat, path)
+
+
+def screenshot(html: pathlib.Path, png: pathlib.Path, size: str) -> None:
+    """Screenshots a local HTML page with headless chromium."""
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        raise SystemExit("chromium not found: apt-get install -y chromium")
+    with tempfile.TemporaryDirectory() as profile:
+        subprocess.run([
+            browser, "--headless", "--no-sandbox", "--disable-gpu",
+            "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+            "--disable-background-networking", "--disable-component-update",
+            "--disable-sync", "--no-first-run", f"--user-data-dir={profile}",
+            "--hide-scrollbars", "--virtual-time-budget=8000",
+            f"--window-size={size}", f"--screenshot={png}", html.resolve().as_uri(),
+        ], check=True, timeout=120)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(REPO / "docs" / "meshcat.png"))
+    parser.add_argument("--html", help="also keep the static HTML here")
+    parser.add_argument("--experiment", default="proximal-distal")
+    parser.add_argument("--trial", type=int, default=5)
+    parser.add_argument("--probes", type=int, default=24)
+    parser.add_argument("--switch-probe", type=int, default=12)
+    parser.add_argument("--distance", type=float, default=0.3,
+                        help="camera distance from the contacts, m")
+    parser.add_argument("--window-size", default="1200,900")
+    args = parser.parse_args(argv)
+    sys.path.insert(0, str(REPO))
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as folder:
+        html = pathlib.Path(args.html) if args.html else pathlib.Path(folder) / "scene.html"
+        write_scene_html(html, experiment=args.experiment, trial=args.trial,
+                         probes=args.probes, switch_probe=args.switch_probe,
+                         distance=args.distance)
+        screenshot(html, out, args.window_size)
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
