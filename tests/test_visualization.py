@@ -172,3 +172,18 @@ def test_opposition_angle():
     assert visualization.opposition_angle_deg(2.0) == pytest.approx(0.0)
     assert visualization.opposition_angle_deg(0.0) == pytest.approx(180.0)
     assert visualization.opposition_angle_deg(math.sqrt(2.0)) == pytest.approx(90.0)
+
+
+def test_experiments_command_records_one_html_replay_per_trial(tmp_path):
+    """`--record DIR` writes a replay per trial holding the scene, beside the usual outputs."""
+    from drake_wbgrasp.experiments.cli import main
+
+    record = tmp_path / "replays"
+    status = main(["palmar", "--trials", "1", "--probes", "2", "--switch-probe", "1",
+                   "--workers", "2", "--record", str(record), "--out", str(tmp_path / "out")])
+    assert status == 0
+    (replay,) = sorted(record.glob("*.html"))
+    assert replay.name == "palmar_trial000.html"
+    text = replay.read_text()
+    assert any("hand_arm" in path for path in visualization.html_scene_paths(text))
+    assert (tmp_path / "out" / "probes.csv").is_file()

@@ -159,12 +159,27 @@ def _scenario_to_yaml(scenario) -> str:
     return scenario_to_yaml(scenario)
 
 
+# --meshcat / --record DIR: set by main() before run(); they force the trials
+# into this process (one viewer), so spawned workers never read them.
+_VIEW = {"meshcat": False, "record_dir": None}
+
+
 def _make_runner(scenario_yaml: str):
-    """Builds a TrialRunner (and its Drake diagram) for a scenario given as YAML."""
+    """Builds a TrialRunner (and its Drake diagram) for a scenario given as YAML.
+
+    With --meshcat or --record, a `visualization.VisualizedTrialRunner`: the
+    same trials, drawn live in Meshcat and/or recorded to one HTML replay per
+    trial.
+    """
     from drake_wbgrasp.scenario import load_scenario
     from drake_wbgrasp.trial import TrialRunner
 
-    return TrialRunner(load_scenario(text=scenario_yaml))
+    scenario = load_scenario(text=scenario_yaml)
+    if _VIEW["meshcat"] or _VIEW["record_dir"] is not None:
+        from drake_wbgrasp.visualization import VisualizedTrialRunner
+
+        return VisualizedTrialRunner(scenario, record_dir=_VIEW["record_dir"])
+    return TrialRunner(scenario)
 
 
 def _check_simulation(scenario, experiments: Sequence[str]):
@@ -183,7 +198,7 @@ def _check_simulation(scenario, experiments: Sequence[str]):
     from drake_wbgrasp.opposition import validate_opposition_space
     from drake_wbgrasp.scenario import load_scenario, scenario_to_yaml
     from drake_wbgrasp.scene import TACTILE_REGIONS, add_scene
-    from drake_wbgrasp.trial import TrialRunner, sample_initial_condition, start_palm_pose
+    from drake_wbgrasp.trial import sample_initial_condition, start_palm_pose
     from pydrake.systems.framework import DiagramBuilder
 
     known = set(TACTILE_REGIONS)
@@ -223,7 +238,7 @@ def _check_simulation(scenario, experiments: Sequence[str]):
         raise InputError("model_url", scenario.model_url,
                          f"a model file that exists and parses ({detail})") from None
     # Built from the YAML, as every worker's runner is: all run the same text.
-    runner = TrialRunner(load_scenario(text=scenario_to_yaml(scenario)))
+    runner = _make_runner(scenario_to_yaml(scenario))
     for experiment in experiments:
         try:
             grasp = runner.diagram(experiment)
@@ -477,6 +492,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--overwrite", action="store_true",
                         help="discard the run in --out (the files this command writes) "
                         "and start again")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="show the trials live in Meshcat (runs them in this process)")
+    parser.add_argument("--record", metavar="DIR",
+                        help="write a self-contained HTML replay of each trial into DIR "
+                        "(runs them in this process)")
     parser.add_argument("--scenario", metavar="FILE", help="scenario YAML file")
     parser.add_argument("--scenario-text", metavar="YAML",
                         help="scenario YAML applied over --scenario")
@@ -647,6 +667,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         130 or 143 interrupted by SIGINT or SIGTERM.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    _VIEW.update(meshcat=False, record_dir=None)
     try:
         args = _parser().parse_intermixed_args(argv)
         experiments = select_experiments(args.experiment)
@@ -656,6 +677,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "trials; size it where you start them)")
         workers = (_parse_whole("--workers", args.workers, minimum=1)
                    if args.workers is not None else (os.cpu_count() or 1))
+        if args.meshcat or args.record is not None:
+            if args.dask is not None:
+                raise InputError("--dask", args.dask,
+                                 "not used with --meshcat or --record (one local viewer)")
+            if args.record is not None and Path(args.record).exists() \
+                    and not Path(args.record).is_dir():
+                raise InputError("--record", args.record, "a folder (this is a file)")
+            workers = 1
+            _VIEW["meshcat"] = bool(args.meshcat)
+            _VIEW["record_dir"] = None if args.record is None else Path(args.record)
         if args.dask is not None and not args.dask.strip():
             raise InputError("--dask", "", "a scheduler address such as tcp://host:8786")
         out_dir = check_out_dir(args.out)
