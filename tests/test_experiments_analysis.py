@@ -486,11 +486,9 @@ def test_probes_csv_does_not_depend_on_arrival_order(tmp_path, fake_simulation,
         jobs = list(jobs)
         random.Random(3).shuffle(jobs)
         shuffled_order.extend(jobs)
-        done = 0
-        for result in cli._iter_results_in_process(jobs, scenario_yaml):
+        for done, result in enumerate(cli._iter_results_in_process(jobs, scenario_yaml)):
             on_disk = analysis.read_csv(tmp_path / "many" / "probes.csv")
             assert len({analysis.trial_key(row) for row in on_disk}) == done
-            done += 1
             yield result
 
     monkeypatch.setattr(cli, "_iter_results_in_pool", shuffled_pool)

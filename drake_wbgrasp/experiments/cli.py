@@ -194,12 +194,13 @@ def _check_simulation(scenario, experiments: Sequence[str]):
     Raises:
         InputError: naming the field at fault.
     """
+    from pydrake.systems.framework import DiagramBuilder
+
     from drake_wbgrasp.diagram import experiment_schedule
     from drake_wbgrasp.opposition import validate_opposition_space
-    from drake_wbgrasp.scenario import load_scenario, scenario_to_yaml
+    from drake_wbgrasp.scenario import scenario_to_yaml
     from drake_wbgrasp.scene import TACTILE_REGIONS, add_scene
     from drake_wbgrasp.trial import sample_initial_condition, start_palm_pose
-    from pydrake.systems.framework import DiagramBuilder
 
     known = set(TACTILE_REGIONS)
     a_region = "a tactile region, one of " + ", ".join(TACTILE_REGIONS)
@@ -299,7 +300,7 @@ def _scenario_input_error(error: BaseException, *, filename: str | None,
     if text is not None:
         sources.append(("--scenario-text", "--scenario-text", text))
     rest = message
-    for index, (label, option, _) in enumerate(sources):
+    for index, (label, _option, _) in enumerate(sources):
         if message.startswith(f"{label}: "):
             rest = message[len(label) + 2:]
             sources.insert(0, sources.pop(index))  # Walk the source at fault first.
@@ -1065,10 +1066,8 @@ def _iter_results_in_pool(jobs: Sequence[tuple[str, int]], scenario_yaml: str,
 
     def assign(worker: _Worker) -> None:
         worker.job = pending.popleft() if pending else None
-        try:
+        with contextlib.suppress(OSError):  # It died: its sentinel says so next.
             worker.connection.send(worker.job)
-        except OSError:
-            pass  # It died: its sentinel says so next.
 
     try:
         for _ in range(min(workers, len(pending))):
@@ -1360,7 +1359,6 @@ def _execute(plan: _Plan, *, progress: bool, resume_hint: str | None) -> int:
     start = time.monotonic()
     out_dir, record = plan.out_dir, plan.out_dir / RECORD_DIR
     probes = plan.scenario.experiment.probes
-    switch_probe = plan.scenario.experiment.switch_probe
     lock = plan.lock
     writer = None
     try:
@@ -1453,5 +1451,12 @@ def _holds_word(holds: bool | None) -> str:
     return {True: "holds", False: "fails", None: "n/a"}[holds]
 
 
-__all__ = ["main", "run", "InputError", "Interrupted", "select_experiments",
-           "validate_scenario", "check_out_dir"]
+__all__ = [
+    "InputError",
+    "Interrupted",
+    "check_out_dir",
+    "main",
+    "run",
+    "select_experiments",
+    "validate_scenario",
+]
