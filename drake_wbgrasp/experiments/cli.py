@@ -300,7 +300,8 @@ def _scenario_input_error(error: BaseException, *, filename: str | None,
     if text is not None:
         sources.append(("--scenario-text", "--scenario-text", text))
     rest = message
-    for index, (label, _option, _) in enumerate(sources):
+    # label and option outlive the loop: they name the source at fault.
+    for index, (label, option, _) in enumerate(sources):  # noqa: B007
         if message.startswith(f"{label}: "):
             rest = message[len(label) + 2:]
             sources.insert(0, sources.pop(index))  # Walk the source at fault first.
