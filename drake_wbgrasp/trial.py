@@ -118,6 +118,9 @@ class TrialRunner:
         self._meshcat = meshcat
         self._log_commands = log_commands
         self._diagrams: dict[str, GraspDiagram] = {}
+        #: The Simulator of the last trial (for notebooks and the bench to
+        #: inspect where it stopped); None before a trial or if it failed early.
+        self.last_simulator = None
 
     def diagram(self, experiment: str) -> GraspDiagram:
         if experiment not in self._diagrams:
@@ -145,6 +148,7 @@ class TrialRunner:
     def run(self, experiment: str, trial: int) -> TrialResult:
         """One trial; never raises."""
         start = time.perf_counter()
+        self.last_simulator = None
         initial = sample_initial_condition(self.scenario, trial)
         rows: list = []
         physics = {"max_penetration_m": float("nan"), "min_joint_limit_margin_rad": float("nan"),
