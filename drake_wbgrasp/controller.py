@@ -29,9 +29,9 @@ from drake_wbgrasp.probe import (
 )
 from drake_wbgrasp.scenario import ControllerConfig
 
-# [ours] Resolved-rate motions move contact points no faster than this, m/s,
-# so that fingertips travel well under half a phalanx per 2 ms step
-# (DESIGN.md section 4: faster closing tunnels).
+# [ours] Resolved-rate motions move contact points no faster than this, m/s:
+# 0.4 mm per 4 ms step, far under half a phalanx's thickness (DESIGN.md
+# section 4: faster closing tunnels).
 MAX_POINT_SPEED = 0.10
 # [ours] A resolved-rate motion that cannot get closer (the joints' command
 # moves less than this, rad/s) has reached its kinematic best: end it.
@@ -61,7 +61,8 @@ class HandDescription:
         region_body_index: body index of each region.
         palm_body_index: the palm's body index.
         palm_pads: indices (into region_names) of the two palm pads.
-        palm_pad_points: (2, 3) the pads' centres in the palm frame, m.
+        palm_pad_points: (2, 3) the centres of the pads' object-facing
+            surfaces in the palm frame, m.
         arm_mask: (J,) bool, actuated joints of the arm.
         closing_direction: (J,) +1/-1 the direction each hand joint closes,
             0 for joints that do not close (arm, finger yaw).
@@ -123,7 +124,6 @@ class GraspController(LeafSystem):
         self._lower = kinematics.lower + config.joint_limit_margin
         self._upper = kinematics.upper - config.joint_limit_margin
         self._closed = np.where(hand.closing_direction > 0, self._upper, self._lower)
-        self._open = np.where(hand.closing_direction > 0, self._lower, self._upper)
         self._proximal = proximal_joints(hand.joint_region_mask, hand.closing_direction)
 
         self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
