@@ -90,8 +90,9 @@ class ControllerConfig:
     """The grasp controller's parameters; the paper gives none of them.
 
     Attributes:
-        period: controller update period, s (100 Hz: DESIGN.md section 4
-            measured a Python controller at 100 Hz costing about 5 %).
+        period: controller update period, s (100 Hz: at 3 rad/s a fingertip
+            moves 3 mm between two guard checks; the Python systems then
+            cost about a quarter of the wall time, see README Performance).
         contact_force_threshold: contact force above which a tactile region
             counts as touching ("light contact"), N.
         step_size: gradient step alpha, m per unit of gradient.
