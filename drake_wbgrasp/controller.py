@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from drake_wbgrasp.kinematics import ActuatedKinematics, damped_least_squares
@@ -116,7 +117,7 @@ class GraspController(LeafSystem):
         self._spaces = list(spaces)
         self._config = config
         self._probes = int(probes)
-        self._bodies = {i: self._plant.get_body(self._body_index(i)) for i in
+        self._bodies = {i: self._plant.get_body(BodyIndex(i)) for i in
                         set(hand.region_body_index) | {hand.palm_body_index}}
         n_regions = len(hand.region_names)
         nq = self._plant.num_positions()
@@ -157,11 +158,6 @@ class GraspController(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
 
     # ------------------------------------------------------------------ helpers
-    def _body_index(self, index: int):
-        from pydrake.multibody.tree import BodyIndex
-
-        return BodyIndex(index)
-
     def _state(self, context) -> ControllerState:
         return context.get_abstract_state(self._state_index).get_value()
 

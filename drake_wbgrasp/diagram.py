@@ -27,7 +27,6 @@ from drake_wbgrasp.scene import (
     TACTILE_REGIONS,
     Scene,
     add_scene,
-    models_dir,
 )
 from drake_wbgrasp.sequencer import OppositionSpaceSequencer
 from drake_wbgrasp.tactile import TactileSensor
@@ -49,13 +48,6 @@ class GraspDiagram:
     sequencer: OppositionSpaceSequencer
     logger: ProbeLogger
     preshape: np.ndarray
-
-
-def _resolve_model_text(scenario: Scenario) -> str:
-    url = scenario.model_url
-    prefix = "package://drake_wbgrasp/"
-    path = models_dir() / url[len(prefix):] if url.startswith(prefix) else url
-    return open(path).read()
 
 
 def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescription:
@@ -155,7 +147,8 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
     if unknown:
         raise ValueError(f"metric_regions: {unknown[0]!r}: must be a tactile region, one of "
                          f"{', '.join(TACTILE_REGIONS)}")
-    coupling = coupling_from_sdf(_resolve_model_text(scenario))
+    with open(scene.model_path) as model:
+        coupling = coupling_from_sdf(model.read())
     kinematics = ActuatedKinematics(plant, scene.robot, coupling)
     hand = describe_hand(scene, kinematics)
     config = scenario.controller

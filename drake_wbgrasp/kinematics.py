@@ -62,8 +62,6 @@ class ActuatedKinematics:
         assert nq == nv, "revolute robot expected"
         self.lower = np.array([j.position_lower_limits()[0] for j in self.actuated_joints])
         self.upper = np.array([j.position_upper_limits()[0] for j in self.actuated_joints])
-        self.full_lower = plant.GetPositionLowerLimits()
-        self.full_upper = plant.GetPositionUpperLimits()
         self.q_index = np.array([j.position_start() for j in self.actuated_joints])
 
     def full_positions(self, qa: np.ndarray) -> np.ndarray:

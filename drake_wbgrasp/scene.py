@@ -27,7 +27,7 @@ from pydrake.multibody.plant import (
     CoulombFriction,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_wbgrasp.scenario import CylinderConfig, Scenario
@@ -91,13 +91,12 @@ class Scene:
     region_geometry: dict[str, object]  # tactile region name -> GeometryId
     region_body: dict[str, str]  # tactile region name -> body name
     robot_geometries: list  # every collision geometry of the robot
+    model_path: str  # the robot model's file, resolved by the parser's package map
 
 
 def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig) -> str:
     instance = plant.AddModelInstance("object")
     # Welded: the paper's object does not move, so its inertia plays no role.
-    from pydrake.multibody.tree import SpatialInertia, UnitInertia
-
     body = plant.AddRigidBody(
         "cylinder", instance,
         SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidCylinder(
@@ -124,8 +123,11 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario) -> Scene:
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = make_parser(plant)
     try:
-        (robot,) = parser.AddModels(url=scenario.model_url) if "://" in scenario.model_url \
-            else parser.AddModels(file_name=scenario.model_url)
+        if "://" in scenario.model_url:
+            model_path = parser.package_map().ResolveUrl(scenario.model_url)
+        else:
+            model_path = scenario.model_url
+        (robot,) = parser.AddModels(file_name=model_path)
     except (RuntimeError, ValueError) as error:
         first = str(error).strip().splitlines()[0]
         raise ValueError(f"model_url: {scenario.model_url!r}: {first}") from None
@@ -157,7 +159,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario) -> Scene:
         CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
     return Scene(plant=plant, scene_graph=scene_graph, robot=robot,
                  cylinder_body_name=cylinder, region_geometry=region_geometry,
-                 region_body=region_body, robot_geometries=robot_geometry_list)
+                 region_body=region_body, robot_geometries=robot_geometry_list,
+                 model_path=model_path)
 
 #: [ours] The closing law's direction of each hand joint: +1 closes toward
 #: the upper limit, -1 toward the lower; joints not listed do not close
