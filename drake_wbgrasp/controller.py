@@ -9,6 +9,7 @@ the errors, gradients and virtual fingers in `grasp_math` and `opposition`.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -27,16 +28,25 @@ from drake_wbgrasp.probe import (
     next_mode,
     palm_approach_done,
     proximal_joints,
+    reacquire_goal,
+    return_step,
 )
 from drake_wbgrasp.scenario import ControllerConfig
 
 # [ours] Resolved-rate motions move contact points no faster than this, m/s:
-# 0.4 mm per 4 ms step, far under half a phalanx's thickness (DESIGN.md
+# 0.5 mm per 5 ms step, far under half a phalanx's thickness (DESIGN.md
 # section 4: faster closing tunnels).
 MAX_POINT_SPEED = 0.10
 # [ours] A resolved-rate motion that cannot get closer (the joints' command
 # moves less than this, rad/s) has reached its kinematic best: end it.
 STALL_JOINT_SPEED = 0.02
+# [ours] ... or whose largest point error has not shrunk by STALL_PROGRESS
+# (a fraction) in STALL_TIME (s; a free motion at rate_gain 10 shrinks it by
+# 40 % in that time): targets that no motion of the moving joints meets
+# together (two palm pads asked to move apart on one rigid palm) leave a
+# least-squares compromise that damped least squares only creeps toward.
+STALL_PROGRESS = 0.1
+STALL_TIME = 0.05
 # [ours] After the first palm pad touches, the palm pivots about it this long
 # to bring the second pad down before the fingers close anyway, s.
 PALM_SETTLE_TIME = 0.15
@@ -68,6 +78,8 @@ class HandDescription:
         closing_direction: (J,) +1/-1 the direction each hand joint closes,
             0 for joints that do not close (arm, finger yaw).
         joint_region_mask: (J, R) bool, joint j moves region r.
+        region_corners: per region, the (8, 3) corners of its box in its
+            body's frame, m (the geometry's origin, 8 times, if not a box).
     """
 
     region_names: tuple[str, ...]
@@ -78,6 +90,25 @@ class HandDescription:
     arm_mask: np.ndarray
     closing_direction: np.ndarray
     joint_region_mask: np.ndarray
+    region_corners: tuple = ()
+
+
+def closing_levers(kinematics: ActuatedKinematics, context, hand: HandDescription,
+                   qa: np.ndarray) -> np.ndarray:
+    """Per actuated joint, the fastest a tactile region's corner moves per
+    unit rate of that joint (through its couplers) at configuration qa, m/rad;
+    0 for joints that do not close."""
+    plant = kinematics.plant
+    plant.SetPositions(context, kinematics.robot, kinematics.full_positions(qa))
+    lever = np.zeros(kinematics.num_actuated)
+    closing = np.flatnonzero(hand.closing_direction)
+    for r, body_index in enumerate(hand.region_body_index):
+        frame = plant.get_body(BodyIndex(body_index)).body_frame()
+        for corner in hand.region_corners[r]:
+            J = kinematics.point_jacobian(context, frame, corner)
+            speeds = np.linalg.norm(J[:, closing], axis=0)
+            lever[closing] = np.maximum(lever[closing], speeds)
+    return lever
 
 
 class GraspController(LeafSystem):
@@ -113,6 +144,7 @@ class GraspController(LeafSystem):
         self._plant = kinematics.plant
         # Scratch context for kinematics only; nothing in it outlives a call.
         self._scratch = self._plant.CreateDefaultContext()
+        self._q_pending = None
         self._hand = hand
         self._spaces = list(spaces)
         self._config = config
@@ -126,6 +158,33 @@ class GraspController(LeafSystem):
         self._upper = kinematics.upper - config.joint_limit_margin
         self._closed = np.where(hand.closing_direction > 0, self._upper, self._lower)
         self._proximal = proximal_joints(hand.joint_region_mask, hand.closing_direction)
+        # [ours] Each hand joint closes at finger_speed, or slower where that
+        # would move a tactile corner faster than finger_tip_speed: the guard
+        # sees a touch one tick late, so what limits the penetration of a
+        # guarded close is how far the fastest point moves in a tick (a
+        # finger's base joint swings its tip on a long lever). The levers are
+        # taken at the open preshape.
+        levers = closing_levers(kinematics, self._scratch, hand,
+                                np.clip(initial_command, self._lower, self._upper))
+        # Every rate the controller generates also stays within the model's
+        # velocity limits (the plant does not enforce them).
+        vmax = kinematics.velocity_limit
+        self._closing_rate = np.minimum(vmax, np.where(
+            levers > 0, np.minimum(config.finger_speed,
+                                   config.finger_tip_speed / np.maximum(levers, 1e-9)),
+            config.finger_speed))
+        # The fast return, through space the hand has just opened through,
+        # is held to finger_return_tip_speed the same way.
+        self._return_rate = np.minimum(vmax, np.where(
+            levers > 0, np.minimum(config.finger_return_speed,
+                                   config.finger_return_tip_speed / np.maximum(levers, 1e-9)),
+            config.finger_return_speed))
+        self._open_rate = np.minimum(vmax, config.finger_open_speed)
+        # The fast return stops this far short (rad) of where the lift
+        # began, so that the fastest corner each joint moves has
+        # finger_slow_zone (m) left to travel slowly.
+        self._slow_angle = np.where(levers > 0,
+                                    config.finger_slow_zone / np.maximum(levers, 1e-9), 0.0)
 
         self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
         self._force = self.DeclareVectorInputPort("tactile_force", n_regions)
@@ -138,6 +197,12 @@ class GraspController(LeafSystem):
             qa_command=np.clip(initial_command, self._lower, self._upper),
             stopped=np.zeros(kinematics.num_actuated, dtype=bool))
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._handlers = {
+            Mode.APPROACH_PALM: self._approach_palm,
+            Mode.CLOSE_FINGERS: self._close_fingers,
+            Mode.LIFT: self._lift,
+            Mode.DISPLACE: self._displace,
+        }
         self.DeclarePeriodicUnrestrictedUpdateEvent(config.period, 0.0, self._update)
         na = kinematics.num_actuated
         self.DeclareVectorOutputPort(
@@ -163,8 +228,8 @@ class GraspController(LeafSystem):
 
     def set_initial_command(self, context, qa: np.ndarray) -> None:
         """Sets the starting command (the trial's initial configuration)."""
-        state = dataclasses.replace(
-            self._state(context), qa_command=np.clip(qa, self._lower, self._upper))
+        state = self._state(context).evolve(
+            qa_command=np.clip(qa, self._lower, self._upper), desired=None)
         context.get_mutable_abstract_state(self._state_index).set_value(state)
 
     def _calc_desired_state(self, context, output: BasicVector) -> None:
@@ -172,33 +237,46 @@ class GraspController(LeafSystem):
         # PD's damping does not make the joints lag (a lagging arm stores
         # force that is released into the object when a guard trips).
         s = self._state(context)
-        rate = s.qa_rate if s.qa_rate is not None else np.zeros_like(s.qa_command)
-        output.SetFromVector(np.concatenate([s.qa_command, rate]))
+        if s.desired is None:
+            output.SetFromVector(np.concatenate([s.qa_command, np.zeros_like(s.qa_command)]))
+        else:
+            output.SetFromVector(s.desired)
+
+    def _sync_kinematics(self) -> None:
+        """Puts this tick's measured positions into the scratch context."""
+        if self._q_pending is not None:
+            self._plant.SetPositions(self._scratch, self._kin.robot, self._q_pending)
+            self._q_pending = None
 
     def _point_world(self, body_index: int, p_BQ: np.ndarray) -> np.ndarray:
         body = self._bodies[body_index]
         return body.body_frame().CalcPoseInWorld(self._scratch).multiply(p_BQ)
 
-    def _resolved_rate(self, qa: np.ndarray, targets,
-                       mask: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """One resolved-rate step on the augmented Jacobian (paper eq. 4).
+    def _resolved_rate(self, qa: np.ndarray, targets, mask: np.ndarray,
+                       gain: float) -> tuple[np.ndarray, float, float]:
+        """One resolved-rate step on the augmented Jacobian (paper eq. 4),
+        each point's rate `gain` times its error, capped at MAX_POINT_SPEED.
 
         Returns:
             (new command, largest point error (m), joint speed (rad/s)).
         """
         dt = self._config.period
         rows, rates, worst = [], [], 0.0
-        for target in targets:
-            body = self._bodies[target.body_index]
-            p_now = body.body_frame().CalcPoseInWorld(self._scratch).multiply(target.p_BQ)
-            error = target.p_WQ_target - p_now
-            worst = max(worst, float(np.linalg.norm(error)))
-            rate = self._config.rate_gain * error
-            speed = np.linalg.norm(rate)
-            if speed > MAX_POINT_SPEED:
-                rate *= MAX_POINT_SPEED / speed
-            rows.append(self._kin.point_jacobian(self._scratch, body.body_frame(), target.p_BQ))
-            rates.append(rate)
+        # Consecutive targets on one body share one pose and one Jacobian call.
+        for _, group in itertools.groupby(targets, key=lambda g: g.body_index):
+            group = list(group)
+            frame = self._bodies[group[0].body_index].body_frame()
+            X_WB = frame.CalcPoseInWorld(self._scratch)
+            points = np.array([target.p_BQ for target in group])
+            for target, p_BQ in zip(group, points, strict=True):
+                error = target.p_WQ_target - X_WB.multiply(p_BQ)
+                worst = max(worst, float(np.linalg.norm(error)))
+                rate = gain * error
+                speed = np.linalg.norm(rate)
+                if speed > MAX_POINT_SPEED:
+                    rate *= MAX_POINT_SPEED / speed
+                rates.append(rate)
+            rows.append(self._kin.points_jacobian(self._scratch, frame, points))
         if not rows:
             return qa, 0.0, 0.0
         J = np.vstack(rows)[:, mask]
@@ -209,8 +287,9 @@ class GraspController(LeafSystem):
         return new, worst, float(np.linalg.norm(dq))
 
     def _point_velocity_step(self, qa: np.ndarray, points, velocities, mask) -> np.ndarray:
-        rows = [self._kin.point_jacobian(self._scratch, self._bodies[b].body_frame(), p)
-                for b, p in points]
+        rows = [self._kin.points_jacobian(self._scratch, self._bodies[b].body_frame(),
+                                          np.array([p for _, p in group]))
+                for b, group in itertools.groupby(points, key=lambda point: point[0])]
         J = np.vstack(rows)[:, mask]
         dq = damped_least_squares(J, np.concatenate(velocities), self._config.damping)
         step = np.zeros_like(qa)
@@ -225,27 +304,24 @@ class GraspController(LeafSystem):
         t = context.get_time()
         nq = self._plant.num_positions()
         q = self._robot_state.Eval(context)[:nq]
-        self._plant.SetPositions(self._scratch, self._kin.robot, q)
+        # The scratch context gets these positions only if the phase needs
+        # kinematics (closing the fingers does not, until it senses).
+        self._q_pending = q
         measured = self._kin.actuated_positions(q)
         touching = self._force.Eval(context) > self._config.contact_force_threshold
-        handler = {
-            Mode.APPROACH_PALM: self._approach_palm,
-            Mode.CLOSE_FINGERS: self._close_fingers,
-            Mode.LIFT: self._lift,
-            Mode.DISPLACE: self._displace,
-        }[s.mode]
-        new = handler(context, s, t, touching, measured)
-        rate = (new.qa_command - s.qa_command) / self._config.period
+        new = self._handlers[s.mode](context, s, t, touching, measured)
         if new.mode != s.mode:
-            rate = np.zeros_like(rate)
-        new = dataclasses.replace(new, qa_rate=rate)
+            rate = np.zeros_like(new.qa_command)
+        else:
+            rate = (new.qa_command - s.qa_command) / self._config.period
+        new = new.evolve(qa_rate=rate, desired=np.concatenate([new.qa_command, rate]))
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         # Entering DONE is a normal step: the next tick terminates, so that the
         # logger, ticking with it, still records the last probe.
         return EventStatus.Succeeded()
 
     def _enter(self, s: ControllerState, mode: Mode, t: float, **changes) -> ControllerState:
-        return dataclasses.replace(s, mode=mode, phase_start=t, **changes)
+        return s.evolve(mode=mode, phase_start=t, **changes)
 
     def _approach_palm(self, context, s, t, touching, measured):
         """Guarded approach of the palm along its normal [ours].
@@ -259,6 +335,7 @@ class GraspController(LeafSystem):
         fingers close.
         """
         hand, config = self._hand, self._config
+        self._sync_kinematics()
         pads = [bool(touching[i]) for i in hand.palm_pads]
         first = s.first_palm_touch
         qa_start = s.qa_command
@@ -274,6 +351,11 @@ class GraspController(LeafSystem):
                                   settle_time=PALM_SETTLE_TIME,
                                   max_time=config.palm_close_time)
         speed = config.palm_speed
+        if first < 0 and s.approach_travel < s.approach_fast:
+            # Re-acquisition [ours]: the palm comes back fast over its measured
+            # gap to where it sensed (less a slow zone), then slows down for
+            # the contact.
+            speed = config.palm_return_speed
         if done:
             # One last step that presses the palm in by PALM_PRESS.
             speed = PALM_PRESS / config.period
@@ -295,10 +377,21 @@ class GraspController(LeafSystem):
                 points.append((body_index, X_WB.inverse().multiply(positions[i])))
                 velocities.append(np.zeros(3))
         qa = self._point_velocity_step(qa_start, points, velocities, hand.arm_mask)
+        if s.return_goal is not None:
+            # Re-acquisition [ours]: while the palm comes back, the hand joints
+            # return through their lift's opening (less the slow zone, which
+            # CLOSE_FINGERS takes slowly in the proximal-to-distal order);
+            # guarded like every closing motion.
+            blocked = joints_blocked(touching, hand.joint_region_mask)
+            qa = qa.copy()
+            qa[~hand.arm_mask] = return_step(
+                qa, hand.closing_direction, s.return_goal, self._return_rate,
+                config.period, blocked)[~hand.arm_mask]
         if done:
             return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
                                qa_command=qa, stopped=np.zeros_like(s.stopped))
-        return dataclasses.replace(s, qa_command=qa, first_palm_touch=first)
+        return s.evolve(qa_command=qa, first_palm_touch=first,
+                        approach_travel=s.approach_travel + speed * config.period)
 
     def _close_fingers(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
@@ -309,16 +402,18 @@ class GraspController(LeafSystem):
         qa_start = np.where(newly, np.clip(held, self._lower, self._upper), s.qa_command)
         stopped = s.stopped | blocked
         qa, stopped = closing_step(qa_start, stopped, hand.closing_direction,
-                                   self._closed, config.finger_speed, config.period,
-                                   self._proximal)
+                                   self._closed, self._closing_rate, config.period,
+                                   self._proximal, return_goal=s.return_goal,
+                                   return_rate=self._return_rate)
         closing = hand.closing_direction != 0
         if stopped[closing].all() or t - s.phase_start >= config.max_phase_time:
-            return self._sense(context, dataclasses.replace(s, qa_command=qa), t, touching)
-        return dataclasses.replace(s, qa_command=qa, stopped=stopped)
+            return self._sense(context, s.evolve(qa_command=qa), t, touching)
+        return s.evolve(qa_command=qa, stopped=stopped)
 
     def _sense(self, context, s, t, touching):
         """Sense, compute the active space's displacement, and start lifting."""
         hand, config = self._hand, self._config
+        self._sync_kinematics()
         positions = self._position.Eval(context).reshape(-1, 3)
         normals = self._normal.Eval(context).reshape(-1, 3)
         forces = self._force.Eval(context)
@@ -360,6 +455,11 @@ class GraspController(LeafSystem):
         lift_targets = tuple(
             MotionTarget("palm", hand.palm_body_index, p, X_WP.multiply(p) + back)
             for p in (hand.palm_pad_points[0], hand.palm_pad_points[1], np.zeros(3)))
+        # Where the palm pads were when the hand sensed (in touch, or nearly):
+        # after the displacement the palm may come back fast over its gap
+        # from there along its normal, less the slow zone (the controller's
+        # own motion and kinematics, no object geometry).
+        pads_sensed = np.array([X_WP.multiply(p) for p in hand.palm_pad_points])
         lift_goal = np.where(
             hand.closing_direction != 0,
             np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
@@ -367,29 +467,46 @@ class GraspController(LeafSystem):
             s.qa_command)
         return self._enter(
             s, mode, t, probes_done=probes_done, last_probe=snapshot, lift_goal=lift_goal,
+            lift_opening=s.qa_command - lift_goal, pads_sensed=pads_sensed,
             space_error=float(f @ f + m @ m), targets=lift_targets,
             pending=tuple(pending), qa_command=s.qa_command)
 
     def _lift(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
-        qa, worst, _ = self._resolved_rate(s.qa_command, s.targets, hand.arm_mask)
-        # Hand joints open toward the goal set at sensing, at twice the
-        # closing rate (opening cannot hit the object).
+        self._sync_kinematics()
+        # [ours] While a finger or thumb region still touches, the palm backs
+        # off only at the displacement's gentler gain (backing off fast with
+        # fingers wrapped round the far side pulls them into the object);
+        # once only palm pads touch, or none, at lift_rate_gain.
+        fingers_touch = bool(np.any(np.delete(touching, hand.palm_pads)))
+        gain = config.rate_gain if fingers_touch else config.lift_rate_gain
+        qa, worst, _ = self._resolved_rate(s.qa_command, s.targets, hand.arm_mask, gain)
+        # Hand joints open toward the goal set at sensing, at finger_open_speed
+        # (opening cannot hit the object).
         opening = hand.closing_direction != 0
-        max_step = 2 * config.finger_speed * config.period
+        max_step = self._open_rate * config.period
         step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
         qa[opening] = s.qa_command[opening] + step[opening]
         hand_done = bool(np.all(np.abs(s.lift_goal - qa)[opening] < 1e-6))
         elapsed = t - s.phase_start
-        if (hand_done and worst < config.motion_tolerance) or elapsed >= config.max_phase_time:
+        if (hand_done and worst < config.lift_tolerance) or elapsed >= config.max_phase_time:
             targets = []
             self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa))
             for name, body_index, p_BQ, delta in s.pending:
                 targets.append(MotionTarget(name, body_index, p_BQ,
                                             self._point_world(body_index, p_BQ) + delta))
             return self._enter(s, Mode.DISPLACE, t, qa_command=qa, targets=tuple(targets),
-                               pending=())
-        return dataclasses.replace(s, qa_command=qa)
+                               pending=(), best_error=float("inf"), best_time=t)
+        return s.evolve(qa_command=qa)
+
+    def _palm_gap(self, pads_sensed: np.ndarray) -> float:
+        """How far (m) the palm pads now are behind where they sensed, along
+        the palm's normal (the nearer pad; measured configuration)."""
+        X_WP = self._bodies[self._hand.palm_body_index].body_frame().CalcPoseInWorld(
+            self._scratch)
+        z_W = X_WP.rotation().col(2)
+        return min(float((sensed - X_WP.multiply(p)) @ z_W)
+                   for sensed, p in zip(pads_sensed, self._hand.palm_pad_points, strict=True))
 
     def _collided(self, context) -> bool:
         return bool(np.any(self._force.Eval(context) > GUARD_FORCE))
@@ -404,16 +521,32 @@ class GraspController(LeafSystem):
 
     def _displace(self, context, s, t, touching, measured):
         config = self._config
+        self._sync_kinematics()
         space = self._spaces[s.last_probe.space_index]
         qa, worst, speed = self._resolved_rate(s.qa_command, s.targets,
-                                               self._displace_mask(space))
+                                               self._displace_mask(space), config.rate_gain)
         elapsed = t - s.phase_start
-        stalled = elapsed > 2 * config.period and speed < STALL_JOINT_SPEED
+        best_error, best_time = s.best_error, s.best_time
+        if worst < best_error * (1.0 - STALL_PROGRESS):
+            best_error, best_time = worst, t
+        stalled = elapsed > 2 * config.period and (
+            speed < STALL_JOINT_SPEED or t - best_time >= STALL_TIME)
         collided = self._collided(context)
         if collided:
             qa = np.clip(measured, self._lower, self._upper)
         if not s.targets or worst < config.motion_tolerance or stalled or collided \
                 or elapsed >= config.max_phase_time:
+            # The palm comes back fast only from a clear lift (a displacement
+            # that ended touching, its guard tripped, approaches slowly); the
+            # hand joints' return is guarded joint by joint.
+            hand, clear = self._hand, not collided and not touching.any()
+            return_goal = np.where(
+                hand.closing_direction != 0,
+                reacquire_goal(qa, s.lift_opening, hand.closing_direction,
+                               self._slow_angle), qa)
+            approach_fast = self._palm_gap(s.pads_sensed) - config.palm_slow_zone \
+                if clear else 0.0
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),
-                               first_palm_touch=-1.0)
-        return dataclasses.replace(s, qa_command=qa)
+                               first_palm_touch=-1.0, return_goal=return_goal,
+                               approach_fast=approach_fast, approach_travel=0.0)
+        return s.evolve(qa_command=qa, best_error=best_error, best_time=best_time)

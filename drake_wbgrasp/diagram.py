@@ -68,6 +68,14 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
         X_BG = inspector.GetPoseInFrame(geometry)
         half = inspector.GetShape(geometry).size()[2] / 2
         pad_points.append(X_BG.multiply(np.array([0.0, 0.0, half])))
+    corners = []
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    for region in TACTILE_REGIONS:
+        geometry = scene.region_geometry[region]
+        X_BG = inspector.GetPoseInFrame(geometry)
+        shape = inspector.GetShape(geometry)
+        half = np.asarray(shape.size()) / 2 if hasattr(shape, "size") else np.zeros(3)
+        corners.append(np.array([X_BG.multiply(sign * half) for sign in signs]))
     mask = np.zeros((len(names), len(TACTILE_REGIONS)), dtype=bool)
     for j, joint in enumerate(kinematics.actuated_joints):
         affected = {int(b) for b in plant.GetBodiesKinematicallyAffectedBy(
@@ -83,6 +91,7 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
         arm_mask=np.array([n in ARM_JOINTS for n in names]),
         closing_direction=np.array([CLOSING_DIRECTION.get(n, 0.0) for n in names]),
         joint_region_mask=mask,
+        region_corners=tuple(corners),
     )
 
 

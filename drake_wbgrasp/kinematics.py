@@ -62,6 +62,8 @@ class ActuatedKinematics:
         assert nq == nv, "revolute robot expected"
         self.lower = np.array([j.position_lower_limits()[0] for j in self.actuated_joints])
         self.upper = np.array([j.position_upper_limits()[0] for j in self.actuated_joints])
+        self.velocity_limit = np.array([j.velocity_upper_limits()[0]
+                                        for j in self.actuated_joints])
         self.q_index = np.array([j.position_start() for j in self.actuated_joints])
 
     def full_positions(self, qa: np.ndarray) -> np.ndarray:
@@ -75,6 +77,14 @@ class ActuatedKinematics:
         """J (3 x num_actuated) of point Q fixed on a body, in the world."""
         J_v = self.plant.CalcJacobianTranslationalVelocity(
             context, JacobianWrtVariable.kV, body_frame, p_BQ.reshape(3, 1),
+            self.plant.world_frame(), self.plant.world_frame())
+        return J_v @ self.C
+
+    def points_jacobian(self, context, body_frame, p_BQ: np.ndarray) -> np.ndarray:
+        """J (3k x num_actuated) of k points (rows of p_BQ) fixed on one body,
+        in the world, rows [x0, y0, z0, x1, ...]: one Drake call for all."""
+        J_v = self.plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, body_frame, np.asarray(p_BQ).T,
             self.plant.world_frame(), self.plant.world_frame())
         return J_v @ self.C
 

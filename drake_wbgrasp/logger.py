@@ -123,10 +123,12 @@ class ProbeLogger(LeafSystem):
 
     def _update(self, context, state) -> None:
         # Penetration and untracked contacts are watched at every update
-        # (0.1 ms each), so each row holds the worst of its whole probe.
+        # (0.05 ms each), so each row holds the worst of its whole probe.
         log = context.get_abstract_state(self._log_index).get_value()
-        pairs = self._query.Eval(context).ComputePointPairPenetration()
-        depth = max([log.running_penetration] + [p.depth for p in pairs])
+        depth = log.running_penetration
+        for pair in self._query.Eval(context).ComputePointPairPenetration():
+            if pair.depth > depth:
+                depth = pair.depth
         untracked = max(log.running_untracked,
                         int(round(self._untracked.Eval(context)[0])))
         done = int(round(self._probes_done.Eval(context)[0]))
@@ -135,7 +137,9 @@ class ProbeLogger(LeafSystem):
             row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked,
                             self._metric_regions)
             log = ProbeLog(rows=(*log.rows, row))
-        else:
+        elif depth > log.running_penetration or untracked > log.running_untracked:
             log = ProbeLog(rows=log.rows, running_penetration=depth,
                            running_untracked=untracked)
+        else:
+            return  # nothing new: the state keeps its value
         state.get_mutable_abstract_state(self._log_index).set_value(log)

@@ -92,6 +92,20 @@ class ControllerState:
         qa_rate: commanded actuated joint rates, rad/s (fed forward as the
             desired velocity).
         lift_goal: where the hand joints open to during LIFT, rad.
+        lift_opening: how far each hand joint opened in this probe's LIFT
+            (signed, sensed command less lift goal), rad.
+        return_goal: where the hand joints return to fast before closing
+            (None: no fast return, as at the first probe), rad.
+        approach_fast: how far the palm may approach fast before slowing
+            down (0 at the first probe and after a displacement that ended
+            touching), m.
+        pads_sensed: (2, 3) where the palm pads' points were at sensing,
+            world, m.
+        approach_travel: how far the palm has approached so far, m.
+        desired: the desired state [qa_command, qa_rate] sent to the plant
+            (None until the first tick: then qa_command at rest).
+        best_error: the smallest largest-point error of this DISPLACE so
+            far, m, and best_time when it was reached, s (stall detection).
     """
 
     mode: Mode
@@ -106,11 +120,30 @@ class ControllerState:
     space_error: float = float("nan")
     qa_rate: np.ndarray | None = None
     lift_goal: np.ndarray | None = None
+    lift_opening: np.ndarray | None = None
+    return_goal: np.ndarray | None = None
+    approach_fast: float = 0.0
+    approach_travel: float = 0.0
+    pads_sensed: np.ndarray | None = None
+    desired: np.ndarray | None = None
+    best_error: float = float("inf")
+    best_time: float = 0.0
 
     def __deepcopy__(self, memo):
         # Immutable by construction (arrays are never written in place), so
         # Drake's state copies need not copy anything.
         return self
+
+    def evolve(self, **changes) -> ControllerState:
+        """A copy with `changes`: dataclasses.replace without its field-by-
+        field checks (it runs several times per controller tick, 100 Hz)."""
+        unknown = changes.keys() - self.__dict__.keys()
+        if unknown:
+            raise TypeError(f"ControllerState has no field {sorted(unknown)[0]!r}")
+        new = object.__new__(ControllerState)
+        new.__dict__.update(self.__dict__)
+        new.__dict__.update(changes)
+        return new
 
 
 def proximal_joints(joint_region_mask: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -128,8 +161,10 @@ def proximal_joints(joint_region_mask: np.ndarray, direction: np.ndarray) -> np.
 
 
 def closing_step(qa_command: np.ndarray, stopped: np.ndarray, direction: np.ndarray,
-                 limit: np.ndarray, rate: float, dt: float,
-                 proximal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 limit: np.ndarray, rate, dt: float,
+                 proximal: np.ndarray | None = None, *,
+                 return_goal: np.ndarray | None = None,
+                 return_rate: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """One step of the closing law [ours].
 
     Every joint with a closing direction advances at `rate` toward `limit`
@@ -140,17 +175,56 @@ def closing_step(qa_command: np.ndarray, stopped: np.ndarray, direction: np.ndar
     order, section 4.3, inside one finger). A joint stops for good when it
     reaches its limit.
 
+    `rate` is per joint (rad/s; an array, or one number for all).
+
+    Re-acquisition [ours]: with `return_goal` given, a joint short of its
+    goal (back through its lift's opening, less a slow zone: see
+    `reacquire_goal`) first returns to it at `return_rate`, and only then
+    closes at `rate`; all joints together and still guarded. Returning
+    through space the same joint just opened through is what makes the
+    faster rate safe; the slow zone is where the object is. The base-outward
+    order is not needed then: it made the wrap at the first probe, and the
+    return brings the finger back into that shape.
+
     Returns:
         (new command, new stopped flags).
     """
-    moving = (direction != 0) & ~stopped
+    active = (direction != 0) & ~stopped
+    returning = np.zeros_like(active)
+    if return_goal is not None:
+        returning = active & (direction * (return_goal - qa_command) > 0)
+    moving = active & ~returning
     if proximal is not None:
         moving &= ~(proximal & ~stopped[None, :]).any(axis=1)
     step = np.where(moving, direction * rate * dt, 0.0)
     new = qa_command + step
+    if returning.any():
+        new = np.where(returning, return_step(qa_command, direction, return_goal,
+                                              return_rate, dt, stopped), new)
     at_limit = moving & (direction * (new - limit) >= 0)
     new = np.where(at_limit, limit, new)
     return new, stopped | at_limit
+
+
+def reacquire_goal(qa_now: np.ndarray, lift_opening: np.ndarray, direction: np.ndarray,
+                   slow_zone) -> np.ndarray:
+    """Where each closing joint returns fast to on the next probe [ours]:
+    from where the displacement left it, back through the opening of the
+    lift, less `slow_zone` (rad, per joint or one for all). Joints that
+    opened less than the slow zone get a goal behind them, so they close
+    slowly from where they are."""
+    return qa_now + lift_opening - direction * slow_zone
+
+
+def return_step(qa_command: np.ndarray, direction: np.ndarray, return_goal: np.ndarray,
+                return_rate: float, dt: float, blocked: np.ndarray) -> np.ndarray:
+    """One step of the fast return [ours]: every closing joint that is not
+    blocked and is short of `return_goal` moves toward it at `return_rate`,
+    never past it; the others keep their command."""
+    returning = (direction != 0) & ~blocked & (direction * (return_goal - qa_command) > 0)
+    remaining = np.abs(return_goal - qa_command)
+    step = direction * np.minimum(return_rate * dt, remaining)
+    return np.where(returning, qa_command + step, qa_command)
 
 
 def joints_blocked(touching_regions: np.ndarray, joint_region_mask: np.ndarray) -> np.ndarray:

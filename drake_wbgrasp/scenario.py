@@ -19,13 +19,18 @@ from drake_wbgrasp.opposition import OppositionSpace, default_opposition_spaces
 
 def _default_plant_config() -> MultibodyPlantConfig:
     # [ours, DESIGN.md section 4] SAP is needed for PD-controlled actuators and
-    # coupler constraints; near-rigid threshold 0 keeps penetration low. 4 ms:
-    # fingertips close at most 0.3 m/s, 1.2 mm a step, a tenth of a distal
-    # phalanx; measured on proximal-distal trial 0 (20 probes), 4 ms gave the
-    # same net-force and net-moment curves as 2 ms (within 0.1 N) at 0.53x
-    # the wall time, penetration 1.5 mm vs 1.1 mm.
+    # coupler constraints; near-rigid threshold 0 keeps penetration low (here
+    # it costs about 13 % of the wall time against Drake's default 1, which
+    # pushed a trial past the penetration bound on 12 trials of 16 probes).
+    # 5 ms: two plant steps per controller tick (a step that does not divide
+    # the 10 ms period adds simulator events), and with the closing joints
+    # held to finger_tip_speed a tactile corner moves at most 0.75 mm a step.
+    # Measured on proximal-distal trials 0 and 5 (20 probes), 5 ms against
+    # 2.5 ms: per-probe net force within 0.12 and 0.60 N at worst (medians
+    # 0.01 and 0.03 N), net moment within 0.012 and 0.056 N*m (medians 0.001,
+    # 0.002), penetration 0.96 vs 0.89 and 1.24 vs 1.21 mm, 0.63x the wall.
     return MultibodyPlantConfig(
-        time_step=0.004,
+        time_step=0.005,
         discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
         sap_near_rigid_threshold=0.0,
@@ -90,9 +95,9 @@ class ControllerConfig:
     """The grasp controller's parameters; the paper gives none of them.
 
     Attributes:
-        period: controller update period, s (100 Hz: at 3 rad/s a fingertip
-            moves 3 mm between two guard checks; the Python systems then
-            cost about a quarter of the wall time, see README Performance).
+        period: controller update period, s (100 Hz: at finger_tip_speed a
+            tactile corner moves at most 1.5 mm between two guard checks;
+            see README Performance for what the Python systems cost).
         contact_force_threshold: contact force above which a tactile region
             counts as touching ("light contact"), N.
         step_size: gradient step alpha, m per unit of gradient.
@@ -105,17 +110,43 @@ class ControllerConfig:
             rad.
         palm_speed: speed of the palm's guarded approach, m/s.
         finger_speed: closing rate of each hand joint, rad/s.
+        finger_tip_speed: the closing rate of a hand joint is lowered so
+            that no corner of a tactile region it moves goes faster than
+            this, m/s (at 100 Hz: a tick's travel before the guard sees a
+            touch).
         joint_limit_margin: commands stay this far inside each joint limit,
             rad.
         damping: damping of the damped least-squares resolved-rate solve,
             m (units of the task error).
-        rate_gain: proportional gain of the resolved-rate loops, 1/s.
+        rate_gain: proportional gain of the displacement's resolved-rate
+            loop, 1/s.
+        lift_rate_gain: the same for the lift, which moves away from the
+            object and need not be gentle, 1/s.
         motion_tolerance: a resolved-rate motion ends when every contact is
             within this distance of its target, m.
         max_phase_time: longest time any phase may take before it ends
             anyway, s.
         palm_close_time: longest time the palm approaches before the fingers
             close anyway, s.
+        palm_return_speed: re-acquisition: the palm's approach speed over
+            the part of its lift it knows is clear (lift_distance less
+            palm_slow_zone; not at the first probe), m/s.
+        palm_slow_zone: the last part of the palm's return taken at
+            palm_speed, m.
+        finger_return_speed: re-acquisition: the hand joints' rate back
+            through their lift's opening, less finger_slow_zone, all
+            together while the palm approaches (not at the first probe),
+            rad/s.
+        finger_open_speed: the hand joints' opening rate during the lift,
+            rad/s.
+        lift_tolerance: the lift ends when the palm is within this distance
+            of its lifted pose (and the hand is open), m.
+        finger_return_tip_speed: the fast return's rate of a joint is
+            lowered so that no tactile corner it moves goes faster than
+            this, m/s.
+        finger_slow_zone: the last part of each joint's return, taken at
+            the closing rate in the proximal-to-distal order, as travel of
+            the fastest tactile corner the joint moves, m.
     """
 
     period: float = 0.01
@@ -123,16 +154,47 @@ class ControllerConfig:
     step_size: float = 0.01
     max_step: float = 0.01
     assumed_radius: float = 0.05
-    lift_distance: float = 0.01
+    # [ours] The palm's lift only has to break contact (the pads sink about
+    # 1 mm): 6 mm does, with room for a displacement along the surface (a
+    # 1 cm move along a 4 cm radius drops the surface away by 1.2 mm). The
+    # hand opens fully (1.5 rad, clipped at the open limits), so that every
+    # probe closes the fingers afresh: with 0.5 rad the fingers kept their
+    # last wrap and the thumb-fingers net force fell more slowly (8 trials,
+    # 20 probes: 2.22 N at probe 20 against 1.59 N).
+    lift_distance: float = 0.006
     finger_lift: float = 1.5
     palm_speed: float = 0.04
-    finger_speed: float = 3.0
+    # [ours] Joints close at 4 rad/s, or slower so that no tactile corner
+    # moves faster than 0.15 m/s: a finger's base joint swings its tip on a
+    # lever of 9 cm (index, middle) to 15 cm (ring, little, whose coupled
+    # joints curl together), which at 3 rad/s pressed fingertips 3-5 mm into
+    # the object before the guard, a tick later, saw the touch.
+    finger_speed: float = 4.0
+    finger_tip_speed: float = 0.15
     joint_limit_margin: float = 0.01
     damping: float = 0.01
     rate_gain: float = 10.0
+    lift_rate_gain: float = 25.0
     motion_tolerance: float = 0.001
     max_phase_time: float = 1.5
     palm_close_time: float = 0.6
+    # [ours] Re-acquisition (every probe after the first): the palm comes
+    # back fast over its measured gap to where it sensed, less 3 mm; the hand
+    # joints return through their opening (at 12 rad/s, no corner faster
+    # than 0.6 m/s: 6 mm a tick) while the palm comes back, but for the last
+    # 12 mm of their fastest corner's travel (more than a displacement's
+    # 1 cm cap, so a contact displaced toward the object is met slowly). The
+    # slow zones are taken at palm_speed and the closing rates, guarded.
+    palm_return_speed: float = 0.06
+    palm_slow_zone: float = 0.003
+    finger_return_speed: float = 12.0
+    finger_return_tip_speed: float = 0.6
+    finger_slow_zone: float = 0.012
+    # [ours] The lift's accuracy does not matter, only that it clears: it
+    # ends within 2 mm of its 6 mm, once the hand has opened (away from the
+    # object, so faster than it closes).
+    lift_tolerance: float = 0.002
+    finger_open_speed: float = 10.0
 
 
 @dataclass(kw_only=True)

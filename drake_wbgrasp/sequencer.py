@@ -58,7 +58,8 @@ class OppositionSpaceSequencer(LeafSystem):
             space for the next probe.
 
     State (discrete): [stage, best error, probes without improvement,
-    probes seen].
+    probes seen], updated every `period` under the convergence schedule
+    only (a fixed schedule leaves it at its initial value).
 
     Args:
         stages: space index of each stage, proximal first.
@@ -80,7 +81,11 @@ class OppositionSpaceSequencer(LeafSystem):
         self._probes_done = self.DeclareVectorInputPort("probes_done", 1)
         self._space_error = self.DeclareVectorInputPort("space_error", 1)
         self._state_index = self.DeclareDiscreteState([0.0, math.inf, 0.0, 0.0])
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        if self._stage_ends is None:
+            # Only the convergence schedule has a state to update; a fixed
+            # schedule's stage follows from probes_done alone (no event: one
+            # Python call less per tick).
+            self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("active_space", 1, self._calc_active,
                                      prerequisites_of_calc={self.all_input_ports_ticket(),
                                                             self.xd_ticket()})
@@ -97,10 +102,7 @@ class OppositionSpaceSequencer(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         stage, best, stale, seen = context.get_discrete_state(self._state_index).get_value()
         done = int(round(self._probes_done.Eval(context)[0]))
-        if done <= seen or self._stage_ends is not None:
-            if self._stage_ends is not None and done > seen:
-                discrete_state.get_mutable_vector(self._state_index).SetFromVector(
-                    [fixed_stage(done + 1, self._stage_ends), best, stale, done])
+        if done <= seen:
             return
         error = float(self._space_error.Eval(context)[0])
         stage, best, stale = convergence_step(

@@ -9,10 +9,30 @@ robot applies on the object (into the object).
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+
+@dataclasses.dataclass
+class _Summary:
+    """One pass over the contact results: per region the number of contact
+    surfaces and the force magnitude (N), the surfaces' indices into the
+    contact results, and the count of contacts on non-tactile robot
+    geometry."""
+
+    surfaces: np.ndarray
+    force: np.ndarray
+    members: tuple
+    untracked: int = 0
+
+    def __deepcopy__(self, memo):
+        return _Summary(self.surfaces.copy(), self.force.copy(), self.members,
+                        self.untracked)
 
 
 class TactileSensor(LeafSystem):
@@ -33,8 +53,13 @@ class TactileSensor(LeafSystem):
         untracked_contacts: 1 value, the number of robot contacts on
             geometry that is not a tactile region.
 
-    The normal is the only output that visits mesh faces; it is computed only
-    when something evaluates it (the controller does so once per probe).
+    The force, in_contact and untracked outputs come from one pass over the
+    contact results, kept in a cache entry that Drake recomputes only when
+    the contact results change (the controller reads the force every tick,
+    for its guards). Position and normal are computed only when something
+    evaluates them (the controller does so at sensing, and for the palm's
+    pivot during its approach); the normal is the only output that visits
+    mesh faces.
     """
 
     def __init__(self, region_names, region_geometry: dict, robot_geometries=()):
@@ -46,6 +71,13 @@ class TactileSensor(LeafSystem):
         n = len(self.region_names)
         self._contact_results = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
+        self._summary = self.DeclareCacheEntry(
+            description="per-region surface count and force; untracked count",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(
+                    _Summary(np.zeros(n), np.zeros(n), ())),
+                calc=self._calc_summary),
+            prerequisites_of_calc={self._contact_results.ticket()})
         self.DeclareVectorOutputPort("in_contact", n, self._calc_in_contact)
         self.DeclareVectorOutputPort("force", n, self._calc_force)
         self.DeclareVectorOutputPort("position", 3 * n, self._calc_position)
@@ -71,26 +103,57 @@ class TactileSensor(LeafSystem):
             if index is not None:
                 yield index, -1.0, info
 
+    def _calc_summary(self, context, value: AbstractValue) -> None:
+        # Plain Python lists in the loop: indexing numpy arrays element by
+        # element costs more than the pybind calls (this runs every tick).
+        n = len(self.region_names)
+        surfaces, force = [0] * n, [0.0] * n
+        members = []
+        untracked = 0
+        tracked, robot = self._index_of_geometry, self._robot_geometries
+        results = self._contact_results.Eval(context)
+        for k in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(k)
+            surface = info.contact_surface()
+            id_n = surface.id_N()
+            index = tracked.get(id_n)
+            if index is None:
+                id_m = surface.id_M()
+                index = tracked.get(id_m)
+                if index is None:
+                    if id_m in robot or id_n in robot:
+                        untracked += 1
+                    continue
+            f = info.F_Ac_W().translational()
+            surfaces[index] += 1
+            force[index] += math.sqrt(f @ f)
+            members.append((index, k))
+        for k in range(results.num_point_pair_contacts()):
+            pair = results.point_pair_contact_info(k).point_pair()
+            if (pair.id_A in robot and pair.id_A not in tracked) or (
+                    pair.id_B in robot and pair.id_B not in tracked):
+                untracked += 1
+        value.set_value(_Summary(np.array(surfaces, dtype=float), np.array(force),
+                                 tuple(members), untracked))
+
+    def _get_summary(self, context) -> _Summary:
+        return self._summary.Eval(context)
+
     def _calc_in_contact(self, context, output):
-        value = np.zeros(len(self.region_names))
-        for index, _, _ in self._surfaces(context):
-            value[index] = 1.0
-        output.SetFromVector(value)
+        output.SetFromVector((self._get_summary(context).surfaces > 0).astype(float))
 
     def _calc_force(self, context, output):
-        value = np.zeros(len(self.region_names))
-        for index, _, info in self._surfaces(context):
-            value[index] += np.linalg.norm(info.F_Ac_W().translational())
-        output.SetFromVector(value)
+        output.SetFromVector(self._get_summary(context).force)
 
     def _calc_position(self, context, output):
         n = len(self.region_names)
         weighted = np.zeros((n, 3))
         area = np.zeros(n)
-        for index, _, info in self._surfaces(context):
-            surface = info.contact_surface()
+        results = self._contact_results.Eval(context)
+        for index, k in self._get_summary(context).members:
+            surface = results.hydroelastic_contact_info(k).contact_surface()
             a = surface.total_area()
-            weighted[index] += a * np.asarray(surface.centroid())
+            weighted[index] += a * surface.centroid()
             area[index] += a
         touching = area > 0
         weighted[touching] /= area[touching, None]
@@ -109,20 +172,7 @@ class TactileSensor(LeafSystem):
         output.SetFromVector(summed.reshape(-1))
 
     def _calc_untracked(self, context, output):
-        results = self._contact_results.Eval(context)
-        count = 0
-        tracked = self._index_of_geometry
-        for k in range(results.num_hydroelastic_contacts()):
-            s = results.hydroelastic_contact_info(k).contact_surface()
-            if (s.id_M() in self._robot_geometries and s.id_M() not in tracked) or (
-                    s.id_N() in self._robot_geometries and s.id_N() not in tracked):
-                count += 1
-        for k in range(results.num_point_pair_contacts()):
-            pair = results.point_pair_contact_info(k).point_pair()
-            if (pair.id_A in self._robot_geometries and pair.id_A not in tracked) or (
-                    pair.id_B in self._robot_geometries and pair.id_B not in tracked):
-                count += 1
-        output.SetFromVector([float(count)])
+        output.SetFromVector([float(self._get_summary(context).untracked)])
 
     def read(self, context) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Helper for tests and notebooks: region -> (position, normal) in contact."""

@@ -131,3 +131,66 @@ def test_proximal_to_distal_order_from_the_kinematic_tree():
     stages, ends = experiment_schedule(reordered, "convergence", depth)
     names = [reordered.opposition_spaces[i].name for i in stages]
     assert names == ["palmar", "thumb_fingers"] and ends is None
+
+
+def test_closing_levers_match_finite_differences(dut):
+    """The controller's closing lever of each hand joint (the fastest a tactile corner it
+    moves goes per rad/s, through the couplers) equals a finite-difference measurement:
+    turn the joint by h and take the largest corner displacement over h."""
+    from pydrake.multibody.tree import BodyIndex
+
+    from drake_wbgrasp.controller import closing_levers
+
+    kin, hand = dut.kinematics, dut.hand
+    plant = kin.plant
+    context = plant.CreateDefaultContext()
+    qa = dut.preshape.copy()
+    levers = closing_levers(kin, context, hand, qa)
+
+    def corners(q):
+        plant.SetPositions(context, kin.robot, kin.full_positions(q))
+        return [np.array([plant.get_body(BodyIndex(b)).body_frame().CalcPoseInWorld(context)
+                          .multiply(c) for c in hand.region_corners[r]])
+                for r, b in enumerate(hand.region_body_index)]
+
+    h = 1e-6
+    base = corners(qa)
+    closing = np.flatnonzero(hand.closing_direction)
+    assert len(closing) >= 9
+    for j in range(kin.num_actuated):
+        if j not in closing:
+            assert levers[j] == 0.0
+            continue
+        step = qa.copy()
+        step[j] += h
+        moved = corners(step)
+        fd = max(float(np.max(np.linalg.norm(m - b, axis=1))) for m, b in zip(moved, base))
+        assert fd / h == pytest.approx(levers[j], rel=1e-4), kin.joint_names[j]
+    # The coupled ring and little fingers swing their tips on the longest levers.
+    names = kin.joint_names
+    little, index = names.index("little_proximal_joint"), names.index("index_proximal_joint")
+    assert levers[little] > levers[index]
+
+
+def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
+    """Closing never moves a tactile corner faster than finger_tip_speed, the fast return
+    never faster than finger_return_tip_speed, and no generated rate exceeds the model's
+    velocity limit (which the plant does not enforce)."""
+    from drake_wbgrasp.controller import closing_levers
+
+    controller, kin, hand = dut.controller, dut.kinematics, dut.hand
+    config = load_scenario(text=SCENARIO).controller
+    # The controller takes its levers at the preshape held inside the limits' margins.
+    margin = config.joint_limit_margin
+    qa = np.clip(dut.preshape, kin.lower + margin, kin.upper - margin)
+    levers = closing_levers(kin, kin.plant.CreateDefaultContext(), hand, qa)
+    closing = hand.closing_direction != 0
+    corner_close = controller._closing_rate[closing] * levers[closing]
+    corner_return = controller._return_rate[closing] * levers[closing]
+    assert np.all(corner_close <= config.finger_tip_speed * (1 + 1e-9))
+    assert np.all(corner_return <= config.finger_return_tip_speed * (1 + 1e-9))
+    for rate in (controller._closing_rate, controller._return_rate, controller._open_rate):
+        assert np.all(rate <= kin.velocity_limit)
+    # The limits come from the model: 3 rad/s for the arm, 12 for the hand.
+    assert set(kin.velocity_limit[hand.arm_mask]) == {3.0}
+    assert set(kin.velocity_limit[~hand.arm_mask]) == {12.0}

@@ -3,14 +3,18 @@
 import math
 
 import numpy as np
+import pytest
 
 from drake_wbgrasp.probe import (
+    ControllerState,
     Mode,
     closing_step,
     joints_blocked,
     next_mode,
     palm_approach_done,
     proximal_joints,
+    reacquire_goal,
+    return_step,
 )
 from drake_wbgrasp.sequencer import convergence_step, fixed_stage
 
@@ -86,3 +90,65 @@ def test_convergence_schedule_hands_over_after_patience_probes():
     for error in (1.0, 1.0, 1.0, 1.0):
         stage, best, stale = convergence_step(stage, best, stale, error, **kw)
     assert stage == 1
+
+
+def test_closing_rates_may_differ_per_joint():
+    """A per-joint rate array moves each joint at its own rate."""
+    q = np.zeros(3)
+    direction = np.array([1.0, 1.0, -1.0])
+    new, _ = closing_step(q, np.zeros(3, dtype=bool), direction, np.array([1.0, 1.0, -1.0]),
+                          rate=np.array([1.0, 2.0, 3.0]), dt=0.01)
+    np.testing.assert_allclose(new, [0.01, 0.02, -0.03])
+
+
+def test_fast_return_then_slow_close_without_the_proximal_wait():
+    """Short of its return goal a joint moves at the return rate, never past the goal, and
+    ignores the base-outward order; past it, the base-outward closing law applies."""
+    mask = np.array([[True, True], [False, True]])
+    direction = np.array([1.0, 1.0])
+    proximal = proximal_joints(mask, direction)
+    limit = np.ones(2)
+    goal = np.array([0.5, 0.03])
+    q = np.zeros(2)
+    stopped = np.zeros(2, dtype=bool)
+    new, _ = closing_step(q, stopped, direction, limit, 1.0, 0.01, proximal,
+                          return_goal=goal, return_rate=5.0)
+    # Both return together (the distal does not wait), the distal stops at its goal.
+    np.testing.assert_allclose(new, [0.05, 0.03])
+    new, _ = closing_step(new, stopped, direction, limit, 1.0, 0.01, proximal,
+                          return_goal=goal, return_rate=5.0)
+    # The distal joint is at its goal: it now waits for its base, which still returns.
+    np.testing.assert_allclose(new, [0.10, 0.03])
+    at_goal = np.array([0.5, 0.03])
+    new, _ = closing_step(at_goal, stopped, direction, limit, 1.0, 0.01, proximal,
+                          return_goal=goal, return_rate=5.0)
+    np.testing.assert_allclose(new, [0.51, 0.03])
+
+
+def test_return_step_is_guarded_and_never_overshoots():
+    """A blocked joint does not return; the others move at most rate*dt, at most to the goal."""
+    q = np.array([0.0, 0.0, 0.0, 0.2])
+    direction = np.array([1.0, 1.0, -1.0, 0.0])
+    goal = np.array([0.02, 1.0, -1.0, 1.0])
+    blocked = np.array([False, True, False, False])
+    new = return_step(q, direction, goal, 5.0, 0.01, blocked)
+    np.testing.assert_allclose(new, [0.02, 0.0, -0.05, 0.2])
+
+
+def test_reacquire_goal_undoes_the_lift_less_the_slow_zone():
+    """Goal = where the joint is + its lift opening - slow zone, in the closing direction."""
+    qa_now = np.array([0.2, 1.0, 0.3])
+    opening = np.array([0.5, -0.4, 0.0])  # signed: sensed command less lift goal
+    direction = np.array([1.0, -1.0, 0.0])
+    goal = reacquire_goal(qa_now, opening, direction, np.array([0.1, 0.2, 0.0]))
+    np.testing.assert_allclose(goal, [0.6, 0.8, 0.3])
+
+
+def test_controller_state_evolve_copies_and_rejects_unknown_fields():
+    """evolve is a replace: a new object, the old one untouched, unknown fields refused."""
+    s = ControllerState(mode=Mode.LIFT, phase_start=1.0, qa_command=np.zeros(2))
+    t = s.evolve(probes_done=3, phase_start=2.0)
+    assert (s.probes_done, s.phase_start) == (0, 1.0)
+    assert (t.probes_done, t.phase_start, t.mode) == (3, 2.0, Mode.LIFT)
+    with pytest.raises(TypeError, match="no_such_field"):
+        s.evolve(no_such_field=1)

@@ -103,12 +103,18 @@ def link(name, parent, pose, mass, boxes, *, com=(0, 0, 0), inertia_size=None,
 
 
 def joint(name, parent, child, axis, lower, upper, *, effort, p=0.0, d=0.0,
-          mimic=None, velocity=3.0) -> str:
+          mimic=None, velocity=None) -> str:
     """A revolute joint at the child's frame origin; axis in the child frame.
+
+    velocity: the joint's velocity limit, rad/s (default: ARM_VELOCITY for the
+    arm's joints, HAND_VELOCITY for the hand's). The plant does not enforce
+    it; the grasp controller never commands a joint faster.
 
     effort > 0 makes an actuator with PD gains (p, d); a mimic joint gets no
     actuator and is tied to its driver by a Drake coupler constraint.
     """
+    if velocity is None:
+        velocity = ARM_VELOCITY if name in ARM_JOINT_NAMES else HAND_VELOCITY
     text = f'    <joint name="{name}" type="revolute">\n'
     text += f"      <parent>{parent}</parent><child>{child}</child>\n"
     text += f"      <axis><xyz>{_fmt(axis)}</xyz>\n"
@@ -138,6 +144,13 @@ ARM_P, ARM_D, ARM_EFFORT = 1500.0, 150.0, 200.0
 # Finger PD gains [ours]: soft enough that a finger frozen at first touch
 # presses lightly (2 N*m effort cap), stiff enough to track a 2 rad/s closing.
 FINGER_P, FINGER_D, FINGER_EFFORT = 4.0, 0.04, 2.0
+
+# Velocity limits [ours]: 3 rad/s for the arm (its resolved-rate motions stay
+# under 1 rad/s); 12 rad/s for the hand, the fastest the controller moves a
+# finger (its re-grasp return through space the hand has just opened).
+ARM_VELOCITY, HAND_VELOCITY = 3.0, 12.0
+ARM_JOINT_NAMES = ("shoulder_yaw", "shoulder_pitch", "shoulder_roll", "elbow",
+                   "forearm_roll", "wrist_pitch", "wrist_yaw")
 
 # [ours] The base hangs 0.5 m above the world origin, where the default
 # cylinder lies, so the arm reaches it with the elbow bent.
