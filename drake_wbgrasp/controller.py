@@ -166,6 +166,7 @@ class GraspController(LeafSystem):
         # taken at the open preshape.
         levers = closing_levers(kinematics, self._scratch, hand,
                                 np.clip(initial_command, self._lower, self._upper))
+        self._levers = levers
         # Every rate the controller generates also stays within the model's
         # velocity limits (the plant does not enforce them).
         vmax = kinematics.velocity_limit
@@ -460,6 +461,15 @@ class GraspController(LeafSystem):
         # from there along its normal, less the slow zone (the controller's
         # own motion and kinematics, no object geometry).
         pads_sensed = np.array([X_WP.multiply(p) for p in hand.palm_pad_points])
+        # Every tactile corner where the hand sensed, in the palm's frame: the
+        # displacement's motion of the palm moves them rigidly, and the fast
+        # return must stop short of that too (a palm turned by 0.2 rad moves
+        # fingertips 10 cm away by 2 cm).
+        X_PW = X_WP.inverse()
+        corners_in_palm = np.array([
+            [X_PW.multiply(X_WB.multiply(c)) for c in hand.region_corners[r]]
+            for r, X_WB in enumerate(self._bodies[b].body_frame().CalcPoseInWorld(self._scratch)
+                                     for b in hand.region_body_index)])
         lift_goal = np.where(
             hand.closing_direction != 0,
             np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
@@ -468,6 +478,7 @@ class GraspController(LeafSystem):
         return self._enter(
             s, mode, t, probes_done=probes_done, last_probe=snapshot, lift_goal=lift_goal,
             lift_opening=s.qa_command - lift_goal, pads_sensed=pads_sensed,
+            palm_sensed=X_WP, corners_in_palm=corners_in_palm,
             space_error=float(f @ f + m @ m), targets=lift_targets,
             pending=tuple(pending), qa_command=s.qa_command)
 
@@ -508,6 +519,20 @@ class GraspController(LeafSystem):
         return min(float((sensed - X_WP.multiply(p)) @ z_W)
                    for sensed, p in zip(pads_sensed, self._hand.palm_pad_points, strict=True))
 
+    def _palm_moved_angle(self, s: ControllerState) -> np.ndarray:
+        """Per closing joint, the extra slow zone (rad) that covers how far
+        the palm's motion since sensing has carried the tactile corners the
+        joint moves (measured configuration; 0 for other joints)."""
+        hand = self._hand
+        X_WP = self._bodies[hand.palm_body_index].body_frame().CalcPoseInWorld(self._scratch)
+        before = np.einsum("ij,rkj->rki", s.palm_sensed.rotation().matrix(),
+                           s.corners_in_palm) + s.palm_sensed.translation()
+        after = np.einsum("ij,rkj->rki", X_WP.rotation().matrix(),
+                          s.corners_in_palm) + X_WP.translation()
+        moved = np.linalg.norm(after - before, axis=2).max(axis=1)  # per region, m
+        per_joint = np.where(hand.joint_region_mask, moved[None, :], 0.0).max(axis=1)
+        return np.where(self._levers > 0, per_joint / np.maximum(self._levers, 1e-9), 0.0)
+
     def _collided(self, context) -> bool:
         return bool(np.any(self._force.Eval(context) > GUARD_FORCE))
 
@@ -543,7 +568,7 @@ class GraspController(LeafSystem):
             return_goal = np.where(
                 hand.closing_direction != 0,
                 reacquire_goal(qa, s.lift_opening, hand.closing_direction,
-                               self._slow_angle), qa)
+                               self._slow_angle + self._palm_moved_angle(s)), qa)
             approach_fast = self._palm_gap(s.pads_sensed) - config.palm_slow_zone \
                 if clear else 0.0
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),

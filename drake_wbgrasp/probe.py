@@ -101,6 +101,9 @@ class ControllerState:
             touching), m.
         pads_sensed: (2, 3) where the palm pads' points were at sensing,
             world, m.
+        palm_sensed: the palm's pose X_WP at sensing (a RigidTransform).
+        corners_in_palm: (R, 8, 3) every tactile region's corners at
+            sensing, in the palm's frame, m.
         approach_travel: how far the palm has approached so far, m.
         desired: the desired state [qa_command, qa_rate] sent to the plant
             (None until the first tick: then qa_command at rest).
@@ -125,6 +128,8 @@ class ControllerState:
     approach_fast: float = 0.0
     approach_travel: float = 0.0
     pads_sensed: np.ndarray | None = None
+    palm_sensed: object = None
+    corners_in_palm: np.ndarray | None = None
     desired: np.ndarray | None = None
     best_error: float = float("inf")
     best_time: float = 0.0

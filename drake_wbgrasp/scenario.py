@@ -146,7 +146,9 @@ class ControllerConfig:
             this, m/s.
         finger_slow_zone: the last part of each joint's return, taken at
             the closing rate in the proximal-to-distal order, as travel of
-            the fastest tactile corner the joint moves, m.
+            the fastest tactile corner the joint moves, m; the controller
+            adds how far the palm's motion since sensing has carried those
+            corners.
     """
 
     period: float = 0.01
@@ -183,8 +185,10 @@ class ControllerConfig:
     # joints return through their opening (at 12 rad/s, no corner faster
     # than 0.6 m/s: 6 mm a tick) while the palm comes back, but for the last
     # 12 mm of their fastest corner's travel (more than a displacement's
-    # 1 cm cap, so a contact displaced toward the object is met slowly). The
-    # slow zones are taken at palm_speed and the closing rates, guarded.
+    # 1 cm cap, so a contact displaced toward the object is met slowly; the
+    # controller adds the palm's motion since sensing, which a turn of the
+    # palm makes centimetres at the fingertips). The slow zones are taken at
+    # palm_speed and the closing rates, guarded.
     palm_return_speed: float = 0.06
     palm_slow_zone: float = 0.003
     finger_return_speed: float = 12.0

@@ -194,3 +194,46 @@ def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
     # The limits come from the model: 3 rad/s for the arm, 12 for the hand.
     assert set(kin.velocity_limit[hand.arm_mask]) == {3.0}
     assert set(kin.velocity_limit[~hand.arm_mask]) == {12.0}
+
+
+def test_fast_return_slow_zone_grows_with_the_palms_motion(dut):
+    """The extra slow zone of each closing joint is how far the palm's motion since sensing
+    carried the tactile corners it moves, over its lever: zero when the palm has not moved,
+    and after turning the wrist it matches the corners' displacement computed by forward
+    kinematics (the hand's joints unchanged)."""
+    from pydrake.multibody.tree import BodyIndex
+
+    from drake_wbgrasp.probe import ControllerState, Mode
+
+    controller, kin, hand = dut.controller, dut.kinematics, dut.hand
+    plant, scratch = kin.plant, controller._scratch
+    qa = dut.preshape.copy()
+    qa[kin.joint_names.index("elbow")] = 1.5
+
+    def corners(q):
+        plant.SetPositions(scratch, kin.robot, kin.full_positions(q))
+        return np.array([[plant.get_body(BodyIndex(b)).body_frame().CalcPoseInWorld(scratch)
+                          .multiply(c) for c in hand.region_corners[r]]
+                         for r, b in enumerate(hand.region_body_index)])
+
+    palm = plant.get_body(BodyIndex(hand.palm_body_index)).body_frame()
+    before = corners(qa)
+    X_WP = palm.CalcPoseInWorld(scratch)
+    in_palm = np.einsum("ij,rkj->rki", X_WP.inverse().rotation().matrix(), before) \
+        + X_WP.inverse().translation()
+    s = ControllerState(mode=Mode.DISPLACE, phase_start=0.0, qa_command=qa,
+                        palm_sensed=X_WP, corners_in_palm=in_palm)
+    np.testing.assert_allclose(controller._palm_moved_angle(s), 0.0, atol=1e-12)
+
+    moved_q = qa.copy()
+    moved_q[kin.joint_names.index("wrist_yaw")] += 0.2
+    after = corners(moved_q)  # leaves the scratch context at moved_q
+    angle = controller._palm_moved_angle(s)
+    distance = np.linalg.norm(after - before, axis=2).max(axis=1)
+    closing = np.flatnonzero(hand.closing_direction)
+    for j in closing:
+        expected = distance[hand.joint_region_mask[j]].max() / controller._levers[j]
+        assert angle[j] == pytest.approx(expected, rel=1e-9)
+    assert np.all(angle[hand.closing_direction == 0] == 0.0)
+    # A 0.2 rad turn of the wrist moves the fingertips by centimetres.
+    assert distance.max() > 0.01
