@@ -104,9 +104,9 @@ def closing_levers(kinematics: ActuatedKinematics, context, hand: HandDescriptio
     closing = np.flatnonzero(hand.closing_direction)
     for r, body_index in enumerate(hand.region_body_index):
         frame = plant.get_body(BodyIndex(body_index)).body_frame()
-        for corner in hand.region_corners[r]:
-            J = kinematics.point_jacobian(context, frame, corner)
-            speeds = np.linalg.norm(J[:, closing], axis=0)
+        J = kinematics.points_jacobian(context, frame, hand.region_corners[r])
+        for corner in range(len(hand.region_corners[r])):
+            speeds = np.linalg.norm(J[3 * corner:3 * corner + 3, closing], axis=0)
             lever[closing] = np.maximum(lever[closing], speeds)
     return lever
 
@@ -315,7 +315,7 @@ class GraspController(LeafSystem):
             rate = np.zeros_like(new.qa_command)
         else:
             rate = (new.qa_command - s.qa_command) / self._config.period
-        new = new.evolve(qa_rate=rate, desired=np.concatenate([new.qa_command, rate]))
+        new = new.evolve(desired=np.concatenate([new.qa_command, rate]))
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         # Entering DONE is a normal step: the next tick terminates, so that the
         # logger, ticking with it, still records the last probe.
@@ -383,11 +383,10 @@ class GraspController(LeafSystem):
             # return through their lift's opening (less the slow zone, which
             # CLOSE_FINGERS takes slowly in the proximal-to-distal order);
             # guarded like every closing motion.
+            # (return_step leaves the arm's joints alone: they do not close.)
             blocked = joints_blocked(touching, hand.joint_region_mask)
-            qa = qa.copy()
-            qa[~hand.arm_mask] = return_step(
-                qa, hand.closing_direction, s.return_goal, self._return_rate,
-                config.period, blocked)[~hand.arm_mask]
+            qa = return_step(qa, hand.closing_direction, s.return_goal, self._return_rate,
+                             config.period, blocked)
         if done:
             return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
                                qa_command=qa, stopped=np.zeros_like(s.stopped))

@@ -73,13 +73,6 @@ class ActuatedKinematics:
     def actuated_positions(self, q: np.ndarray) -> np.ndarray:
         return q[self.q_index]
 
-    def point_jacobian(self, context, body_frame, p_BQ: np.ndarray) -> np.ndarray:
-        """J (3 x num_actuated) of point Q fixed on a body, in the world."""
-        J_v = self.plant.CalcJacobianTranslationalVelocity(
-            context, JacobianWrtVariable.kV, body_frame, p_BQ.reshape(3, 1),
-            self.plant.world_frame(), self.plant.world_frame())
-        return J_v @ self.C
-
     def points_jacobian(self, context, body_frame, p_BQ: np.ndarray) -> np.ndarray:
         """J (3k x num_actuated) of k points (rows of p_BQ) fixed on one body,
         in the world, rows [x0, y0, z0, x1, ...]: one Drake call for all."""

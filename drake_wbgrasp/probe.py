@@ -89,8 +89,6 @@ class ControllerState:
             body_index, p_BQ, delta) tuples.
         last_probe: the last probe's snapshot, or None.
         space_error: the active space's error at the last probe.
-        qa_rate: commanded actuated joint rates, rad/s (fed forward as the
-            desired velocity).
         lift_goal: where the hand joints open to during LIFT, rad.
         lift_opening: how far each hand joint opened in this probe's LIFT
             (signed, sensed command less lift goal), rad.
@@ -105,8 +103,9 @@ class ControllerState:
         corners_in_palm: (R, 8, 3) every tactile region's corners at
             sensing, in the palm's frame, m.
         approach_travel: how far the palm has approached so far, m.
-        desired: the desired state [qa_command, qa_rate] sent to the plant
-            (None until the first tick: then qa_command at rest).
+        desired: the desired state sent to the plant, [qa_command, the
+            commanded joint rates (rad/s, fed forward as the desired
+            velocity)] (None until the first tick: then qa_command at rest).
         best_error: the smallest largest-point error of this DISPLACE so
             far, m, and best_time when it was reached, s (stall detection).
     """
@@ -121,7 +120,6 @@ class ControllerState:
     pending: tuple = ()
     last_probe: ProbeSnapshot | None = None
     space_error: float = float("nan")
-    qa_rate: np.ndarray | None = None
     lift_goal: np.ndarray | None = None
     lift_opening: np.ndarray | None = None
     return_goal: np.ndarray | None = None

@@ -21,8 +21,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 @dataclasses.dataclass
 class _Summary:
     """One pass over the contact results: per region the number of contact
-    surfaces and the force magnitude (N), the surfaces' indices into the
-    contact results, and the count of contacts on non-tactile robot
+    surfaces and the force magnitude (N), (region, sign, index into the
+    contact results) of each surface on a region, and the count of contacts on non-tactile robot
     geometry."""
 
     surfaces: np.ndarray
@@ -84,25 +84,6 @@ class TactileSensor(LeafSystem):
         self.DeclareVectorOutputPort("normal", 3 * n, self._calc_normal)
         self.DeclareVectorOutputPort("untracked_contacts", 1, self._calc_untracked)
 
-    def _surfaces(self, context):
-        """(region index, sign, info) of every hydroelastic contact on a region.
-
-        sign is +1 when the region is geometry N of the surface (Drake's face
-        normals point out of N into M: here from the robot into the object),
-        -1 when it is M.
-        """
-        results = self._contact_results.Eval(context)
-        for k in range(results.num_hydroelastic_contacts()):
-            info = results.hydroelastic_contact_info(k)
-            surface = info.contact_surface()
-            index = self._index_of_geometry.get(surface.id_N())
-            if index is not None:
-                yield index, 1.0, info
-                continue
-            index = self._index_of_geometry.get(surface.id_M())
-            if index is not None:
-                yield index, -1.0, info
-
     def _calc_summary(self, context, value: AbstractValue) -> None:
         # Plain Python lists in the loop: indexing numpy arrays element by
         # element costs more than the pybind calls (this runs every tick).
@@ -116,10 +97,12 @@ class TactileSensor(LeafSystem):
             info = results.hydroelastic_contact_info(k)
             surface = info.contact_surface()
             id_n = surface.id_N()
-            index = tracked.get(id_n)
+            # Drake's face normals point out of geometry N into M: sign +1
+            # when the region is N (robot into object), -1 when it is M.
+            index, sign = tracked.get(id_n), 1.0
             if index is None:
                 id_m = surface.id_M()
-                index = tracked.get(id_m)
+                index, sign = tracked.get(id_m), -1.0
                 if index is None:
                     if id_m in robot or id_n in robot:
                         untracked += 1
@@ -127,7 +110,7 @@ class TactileSensor(LeafSystem):
             f = info.F_Ac_W().translational()
             surfaces[index] += 1
             force[index] += math.sqrt(f @ f)
-            members.append((index, k))
+            members.append((index, sign, k))
         for k in range(results.num_point_pair_contacts()):
             pair = results.point_pair_contact_info(k).point_pair()
             if (pair.id_A in robot and pair.id_A not in tracked) or (
@@ -150,7 +133,7 @@ class TactileSensor(LeafSystem):
         weighted = np.zeros((n, 3))
         area = np.zeros(n)
         results = self._contact_results.Eval(context)
-        for index, k in self._get_summary(context).members:
+        for index, _, k in self._get_summary(context).members:
             surface = results.hydroelastic_contact_info(k).contact_surface()
             a = surface.total_area()
             weighted[index] += a * surface.centroid()
@@ -162,8 +145,9 @@ class TactileSensor(LeafSystem):
     def _calc_normal(self, context, output):
         n = len(self.region_names)
         summed = np.zeros((n, 3))
-        for index, sign, info in self._surfaces(context):
-            surface = info.contact_surface()
+        results = self._contact_results.Eval(context)
+        for index, sign, k in self._get_summary(context).members:
+            surface = results.hydroelastic_contact_info(k).contact_surface()
             for f in range(surface.num_faces()):
                 summed[index] += sign * surface.area(f) * np.asarray(surface.face_normal(f))
         norms = np.linalg.norm(summed, axis=1)
