@@ -28,6 +28,7 @@ from drake_wbgrasp.probe import (
     next_mode,
     palm_approach_done,
     proximal_joints,
+    ramped_return_rate,
     reacquire_goal,
     return_step,
 )
@@ -167,6 +168,7 @@ class GraspController(LeafSystem):
         levers = closing_levers(kinematics, self._scratch, hand,
                                 np.clip(initial_command, self._lower, self._upper))
         self._levers = levers
+        self._corners = np.array(hand.region_corners, dtype=float)  # (R, 8, 3)
         # Every rate the controller generates also stays within the model's
         # velocity limits (the plant does not enforce them).
         vmax = kinematics.velocity_limit
@@ -180,6 +182,10 @@ class GraspController(LeafSystem):
             levers > 0, np.minimum(config.finger_return_speed,
                                    config.finger_return_tip_speed / np.maximum(levers, 1e-9)),
             config.finger_return_speed))
+        # ... near its goal; farther away it may run faster, up to this
+        # (finger_return_ramp_time: the rate tapers to the one above over
+        # the return's last ticks).
+        self._return_max_rate = np.minimum(vmax, config.finger_return_speed)
         self._open_rate = np.minimum(vmax, config.finger_open_speed)
         # The fast return stops this far short (rad) of where the lift
         # began, so that the fastest corner each joint moves has
@@ -242,6 +248,10 @@ class GraspController(LeafSystem):
             output.SetFromVector(np.concatenate([s.qa_command, np.zeros_like(s.qa_command)]))
         else:
             output.SetFromVector(s.desired)
+
+    def _return_rates(self, qa: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return ramped_return_rate(qa, goal, self._return_rate, self._return_max_rate,
+                                  self._config.finger_return_ramp_time)
 
     def _sync_kinematics(self) -> None:
         """Puts this tick's measured positions into the scratch context."""
@@ -385,8 +395,8 @@ class GraspController(LeafSystem):
             # guarded like every closing motion.
             # (return_step leaves the arm's joints alone: they do not close.)
             blocked = joints_blocked(touching, hand.joint_region_mask)
-            qa = return_step(qa, hand.closing_direction, s.return_goal, self._return_rate,
-                             config.period, blocked)
+            qa = return_step(qa, hand.closing_direction, s.return_goal,
+                             self._return_rates(qa, s.return_goal), config.period, blocked)
         if done:
             return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
                                qa_command=qa, stopped=np.zeros_like(s.stopped))
@@ -404,7 +414,8 @@ class GraspController(LeafSystem):
         qa, stopped = closing_step(qa_start, stopped, hand.closing_direction,
                                    self._closed, self._closing_rate, config.period,
                                    self._proximal, return_goal=s.return_goal,
-                                   return_rate=self._return_rate)
+                                   return_rate=None if s.return_goal is None else
+                                   self._return_rates(qa_start, s.return_goal))
         closing = hand.closing_direction != 0
         if stopped[closing].all() or t - s.phase_start >= config.max_phase_time:
             return self._sense(context, s.evolve(qa_command=qa), t, touching)
@@ -460,15 +471,10 @@ class GraspController(LeafSystem):
         # from there along its normal, less the slow zone (the controller's
         # own motion and kinematics, no object geometry).
         pads_sensed = np.array([X_WP.multiply(p) for p in hand.palm_pad_points])
-        # Every tactile corner where the hand sensed, in the palm's frame: the
-        # displacement's motion of the palm moves them rigidly, and the fast
-        # return must stop short of that too (a palm turned by 0.2 rad moves
-        # fingertips 10 cm away by 2 cm).
-        X_PW = X_WP.inverse()
-        corners_in_palm = np.array([
-            [X_PW.multiply(X_WB.multiply(c)) for c in hand.region_corners[r]]
-            for r, X_WB in enumerate(self._bodies[b].body_frame().CalcPoseInWorld(self._scratch)
-                                     for b in hand.region_body_index)])
+        # Every tactile corner where the hand sensed (measured configuration):
+        # the fast return stops short of these by how far the hand's own
+        # motion since has carried them (see `_moved_angle`).
+        corners_sensed = self._corners_world()
         lift_goal = np.where(
             hand.closing_direction != 0,
             np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
@@ -477,7 +483,7 @@ class GraspController(LeafSystem):
         return self._enter(
             s, mode, t, probes_done=probes_done, last_probe=snapshot, lift_goal=lift_goal,
             lift_opening=s.qa_command - lift_goal, pads_sensed=pads_sensed,
-            palm_sensed=X_WP, corners_in_palm=corners_in_palm,
+            corners_sensed=corners_sensed,
             space_error=float(f @ f + m @ m), targets=lift_targets,
             pending=tuple(pending), qa_command=s.qa_command)
 
@@ -491,15 +497,15 @@ class GraspController(LeafSystem):
         fingers_touch = bool(np.any(np.delete(touching, hand.palm_pads)))
         gain = config.rate_gain if fingers_touch else config.lift_rate_gain
         qa, worst, _ = self._resolved_rate(s.qa_command, s.targets, hand.arm_mask, gain)
-        # Hand joints open toward the goal set at sensing, at finger_open_speed
-        # (opening cannot hit the object).
-        opening = hand.closing_direction != 0
-        max_step = self._open_rate * config.period
-        step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
-        qa[opening] = s.qa_command[opening] + step[opening]
-        hand_done = bool(np.all(np.abs(s.lift_goal - qa)[opening] < 1e-6))
+        qa, hand_done = self._open_hand(s, qa)
+        # [ours] A displacement that moves only the arm (palmar) need not
+        # wait for the hand to open: it starts once the palm has lifted and
+        # nothing touches, and the hand opens on during it.
+        space = self._spaces[s.last_probe.space_index]
+        clear = not space.move_hand and not touching.any()
         elapsed = t - s.phase_start
-        if (hand_done and worst < config.lift_tolerance) or elapsed >= config.max_phase_time:
+        if ((hand_done or clear) and worst < config.lift_tolerance) \
+                or elapsed >= config.max_phase_time:
             targets = []
             self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa))
             for name, body_index, p_BQ, delta in s.pending:
@@ -508,6 +514,20 @@ class GraspController(LeafSystem):
             return self._enter(s, Mode.DISPLACE, t, qa_command=qa, targets=tuple(targets),
                                pending=(), best_error=float("inf"), best_time=t)
         return s.evolve(qa_command=qa)
+
+    def _open_hand(self, s: ControllerState, qa: np.ndarray) -> tuple[np.ndarray, bool]:
+        """One tick of the hand's opening toward the lift goal set at
+        sensing, at finger_open_speed (opening cannot hit the object).
+
+        Returns:
+            (qa with the closing joints stepped, whether they are there).
+        """
+        opening = self._hand.closing_direction != 0
+        max_step = self._open_rate * self._config.period
+        step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
+        qa = qa.copy()
+        qa[opening] = s.qa_command[opening] + step[opening]
+        return qa, bool(np.all(np.abs(s.lift_goal - qa)[opening] < 1e-6))
 
     def _palm_gap(self, pads_sensed: np.ndarray) -> float:
         """How far (m) the palm pads now are behind where they sensed, along
@@ -518,17 +538,26 @@ class GraspController(LeafSystem):
         return min(float((sensed - X_WP.multiply(p)) @ z_W)
                    for sensed, p in zip(pads_sensed, self._hand.palm_pad_points, strict=True))
 
-    def _palm_moved_angle(self, s: ControllerState) -> np.ndarray:
+    def _corners_world(self) -> np.ndarray:
+        """(R, 8, 3) every tactile region's corners in the world at the
+        scratch context's configuration, m."""
+        out = np.empty_like(self._corners)
+        for r, body_index in enumerate(self._hand.region_body_index):
+            X_WB = self._bodies[body_index].body_frame().CalcPoseInWorld(self._scratch)
+            out[r] = self._corners[r] @ X_WB.rotation().matrix().T + X_WB.translation()
+        return out
+
+    def _moved_angle(self, corners_sensed: np.ndarray, qa_full: np.ndarray) -> np.ndarray:
         """Per closing joint, the extra slow zone (rad) that covers how far
-        the palm's motion since sensing has carried the tactile corners the
-        joint moves (measured configuration; 0 for other joints)."""
+        the tactile corners it moves have been carried between sensing
+        (`corners_sensed`) and configuration `qa_full`, the full return's
+        (the command, with the closing joints back through their lift's
+        opening): the palm's motion and the displacement's own motion of
+        the hand's joints, over the joint's lever; 0 for other joints.
+        Leaves the scratch context at qa_full."""
         hand = self._hand
-        X_WP = self._bodies[hand.palm_body_index].body_frame().CalcPoseInWorld(self._scratch)
-        before = np.einsum("ij,rkj->rki", s.palm_sensed.rotation().matrix(),
-                           s.corners_in_palm) + s.palm_sensed.translation()
-        after = np.einsum("ij,rkj->rki", X_WP.rotation().matrix(),
-                          s.corners_in_palm) + X_WP.translation()
-        moved = np.linalg.norm(after - before, axis=2).max(axis=1)  # per region, m
+        self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa_full))
+        moved = np.linalg.norm(self._corners_world() - corners_sensed, axis=2).max(axis=1)
         per_joint = np.where(hand.joint_region_mask, moved[None, :], 0.0).max(axis=1)
         return np.where(self._levers > 0, per_joint / np.maximum(self._levers, 1e-9), 0.0)
 
@@ -555,21 +584,29 @@ class GraspController(LeafSystem):
             best_error, best_time = worst, t
         stalled = elapsed > 2 * config.period and (
             speed < STALL_JOINT_SPEED or t - best_time >= STALL_TIME)
+        hand_done = True
+        if not space.move_hand:
+            # The hand goes on opening (see _lift); the displacement ends
+            # once it is open too.
+            qa, hand_done = self._open_hand(s, qa)
         collided = self._collided(context)
         if collided:
             qa = np.clip(measured, self._lower, self._upper)
-        if not s.targets or worst < config.motion_tolerance or stalled or collided \
-                or elapsed >= config.max_phase_time:
+        moved = not s.targets or worst < config.motion_tolerance or stalled
+        if (moved and hand_done) or collided or elapsed >= config.max_phase_time:
             # The palm comes back fast only from a clear lift (a displacement
             # that ended touching, its guard tripped, approaches slowly); the
             # hand joints' return is guarded joint by joint.
             hand, clear = self._hand, not collided and not touching.any()
-            return_goal = np.where(
-                hand.closing_direction != 0,
-                reacquire_goal(qa, s.lift_opening, hand.closing_direction,
-                               self._slow_angle + self._palm_moved_angle(s)), qa)
             approach_fast = self._palm_gap(s.pads_sensed) - config.palm_slow_zone \
                 if clear else 0.0
+            closing = hand.closing_direction != 0
+            qa_full = np.where(closing, qa + s.lift_opening, qa)
+            return_goal = np.where(
+                closing,
+                reacquire_goal(qa, s.lift_opening, hand.closing_direction,
+                               self._slow_angle + self._moved_angle(s.corners_sensed, qa_full)),
+                qa)
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),
                                first_palm_touch=-1.0, return_goal=return_goal,
                                approach_fast=approach_fast, approach_travel=0.0)

@@ -99,9 +99,8 @@ class ControllerState:
             touching), m.
         pads_sensed: (2, 3) where the palm pads' points were at sensing,
             world, m.
-        palm_sensed: the palm's pose X_WP at sensing (a RigidTransform).
-        corners_in_palm: (R, 8, 3) every tactile region's corners at
-            sensing, in the palm's frame, m.
+        corners_sensed: (R, 8, 3) every tactile region's corners at
+            sensing, world, m.
         approach_travel: how far the palm has approached so far, m.
         desired: the desired state sent to the plant, [qa_command, the
             commanded joint rates (rad/s, fed forward as the desired
@@ -126,8 +125,7 @@ class ControllerState:
     approach_fast: float = 0.0
     approach_travel: float = 0.0
     pads_sensed: np.ndarray | None = None
-    palm_sensed: object = None
-    corners_in_palm: np.ndarray | None = None
+    corners_sensed: np.ndarray | None = None
     desired: np.ndarray | None = None
     best_error: float = float("inf")
     best_time: float = 0.0
@@ -217,6 +215,21 @@ def reacquire_goal(qa_now: np.ndarray, lift_opening: np.ndarray, direction: np.n
     opened less than the slow zone get a goal behind them, so they close
     slowly from where they are."""
     return qa_now + lift_opening - direction * slow_zone
+
+
+def ramped_return_rate(qa_command: np.ndarray, return_goal: np.ndarray, base_rate,
+                       max_rate, ramp_time: float) -> np.ndarray:
+    """The fast return's per-joint rate [ours], rad/s: `base_rate` plus
+    the angle still to go over `ramp_time`, at most `max_rate`. Far from its
+    goal a joint returns at `max_rate`; over its last ticks it slows down
+    to `base_rate` (the rate whose tick travel the slow zone is sized for),
+    so the return arrives slowly however far it came. `ramp_time` 0: the
+    base rate throughout."""
+    base_rate = np.broadcast_to(np.asarray(base_rate, dtype=float), qa_command.shape)
+    if ramp_time <= 0.0:
+        return base_rate
+    remaining = np.abs(return_goal - qa_command)
+    return np.minimum(max_rate, base_rate + remaining / ramp_time)
 
 
 def return_step(qa_command: np.ndarray, direction: np.ndarray, return_goal: np.ndarray,

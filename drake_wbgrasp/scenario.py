@@ -140,15 +140,22 @@ class ControllerConfig:
         finger_open_speed: the hand joints' opening rate during the lift,
             rad/s.
         lift_tolerance: the lift ends when the palm is within this distance
-            of its lifted pose (and the hand is open), m.
+            of its lifted pose and the hand is open (or, before a
+            displacement that moves only the arm, nothing touches: the hand
+            opens on during it), m.
         finger_return_tip_speed: the fast return's rate of a joint is
             lowered so that no tactile corner it moves goes faster than
             this, m/s.
         finger_slow_zone: the last part of each joint's return, taken at
             the closing rate in the proximal-to-distal order, as travel of
             the fastest tactile corner the joint moves, m; the controller
-            adds how far the palm's motion since sensing has carried those
-            corners.
+            adds how far the hand's own motion since sensing (the palm's and
+            the displacement's, to the full return's configuration) has
+            carried those corners.
+        finger_return_ramp_time: the fast return's rate rises above the
+            finger_return_tip_speed rate by the angle still to go over this
+            time, up to finger_return_speed and the model's velocity limit,
+            s (0: no rise).
     """
 
     period: float = 0.01
@@ -182,23 +189,32 @@ class ControllerConfig:
     palm_close_time: float = 0.6
     # [ours] Re-acquisition (every probe after the first): the palm comes
     # back fast over its measured gap to where it sensed, less 3 mm; the hand
-    # joints return through their opening (at 12 rad/s, no corner faster
-    # than 0.6 m/s: 6 mm a tick) while the palm comes back, but for the last
-    # 12 mm of their fastest corner's travel (more than a displacement's
-    # 1 cm cap, so a contact displaced toward the object is met slowly; the
-    # controller adds the palm's motion since sensing, which a turn of the
-    # palm makes centimetres at the fingertips). The slow zones are taken at
-    # palm_speed and the closing rates, guarded.
+    # joints return through their opening while the palm comes back, but
+    # for the last 6 mm of their fastest corner's travel plus how far the
+    # hand's own motion since sensing has carried those corners (forward
+    # kinematics of the controller's commands: the palm's motion, which a
+    # turn of the palm makes centimetres at the fingertips, the
+    # displacement's joint motion and the guard's 0.02 rad press). The
+    # 6 mm covers the contact's sinking (1-2 mm) and a tick of slow travel;
+    # on 24 trials x 40 probes 4 mm let one trial reach 3.05 mm. The return
+    # runs at up to 12 rad/s far from its goal and tapers over its last
+    # ticks (ramp time 0.03 s) to the rate at which no corner goes faster
+    # than 0.6 m/s (6 mm a tick); a constant 1.2 m/s had failed 2 of 24
+    # trials. The slow zones are taken at palm_speed and the closing rates,
+    # guarded. Against the earlier 12 mm plus the palm's motion and a
+    # constant 0.6 m/s return, on trials 0-7 of all three experiments
+    # (seed 0, 40 probes): 21 % less wall, worst penetration 2.33 vs 2.74 mm.
     palm_return_speed: float = 0.06
     palm_slow_zone: float = 0.003
     finger_return_speed: float = 12.0
     finger_return_tip_speed: float = 0.6
-    finger_slow_zone: float = 0.012
+    finger_slow_zone: float = 0.006
+    finger_return_ramp_time: float = 0.03
     # [ours] The lift's accuracy does not matter, only that it clears: it
     # ends within 2 mm of its 6 mm, once the hand has opened (away from the
-    # object, so faster than it closes).
+    # object, so at the model's velocity limit, faster than it closes).
     lift_tolerance: float = 0.002
-    finger_open_speed: float = 10.0
+    finger_open_speed: float = 12.0
 
 
 @dataclass(kw_only=True)

@@ -96,20 +96,22 @@ class TactileSensor(LeafSystem):
         for k in range(results.num_hydroelastic_contacts()):
             info = results.hydroelastic_contact_info(k)
             surface = info.contact_surface()
-            id_n = surface.id_N()
             # Drake's face normals point out of geometry N into M: sign +1
             # when the region is N (robot into object), -1 when it is M.
-            index, sign = tracked.get(id_n), 1.0
+            index = tracked.get(surface.id_N())
             if index is None:
                 id_m = surface.id_M()
-                index, sign = tracked.get(id_m), -1.0
+                index = tracked.get(id_m)
                 if index is None:
-                    if id_m in robot or id_n in robot:
+                    if id_m in robot or surface.id_N() in robot:
                         untracked += 1
                     continue
-            f = info.F_Ac_W().translational()
+                sign = -1.0
+            else:
+                sign = 1.0
+            fx, fy, fz = info.F_Ac_W().translational()
             surfaces[index] += 1
-            force[index] += math.sqrt(f @ f)
+            force[index] += math.sqrt(fx * fx + fy * fy + fz * fz)
             members.append((index, sign, k))
         for k in range(results.num_point_pair_contacts()):
             pair = results.point_pair_contact_info(k).point_pair()

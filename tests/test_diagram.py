@@ -91,6 +91,51 @@ def test_a_short_trial_logs_every_probe_with_the_schedule():
     assert result.physics["min_joint_limit_margin_rad"] > -0.02
 
 
+def test_hand_opens_on_during_a_palmar_displacement_only(monkeypatch):
+    """After a palmar probe the displacement starts before the hand is open and the hand
+    opens on during it, ending open; after a thumb-fingers probe (whose displacement moves
+    the hand) the lift ends only once the hand is open. Read from the controller's state at
+    every plant step of a real trial."""
+    import drake_wbgrasp.trial as trial_module
+    from drake_wbgrasp.probe import Mode
+
+    states = []
+
+    class Recording(trial_module.Simulator):
+        def __init__(self, diagram, context):
+            super().__init__(diagram, context)
+            controller = diagram.GetSubsystemByName("grasp_controller")
+            controller_context = controller.GetMyContextFromRoot(context)
+            self.set_monitor(lambda root: states.append(controller._state(controller_context))
+                             or EventStatus.Succeeded())
+
+    from pydrake.systems.framework import EventStatus
+
+    monkeypatch.setattr(trial_module, "Simulator", Recording)
+    runner = TrialRunner(load_scenario(text="experiment: {trials: 1, probes: 4, switch_probe: 2}"))
+    result = runner.run("proximal-distal", 0)
+    assert result.status == "ok", result.message
+    closing = runner.diagram("proximal-distal").hand.closing_direction != 0
+
+    def hand_open(s):
+        return np.allclose(s.qa_command[closing], s.lift_goal[closing], atol=1e-6)
+
+    lifts = {}  # probe -> (space of its probe, opened at the lift's end, at the displacement's)
+    for before, after in itertools.pairwise(states):
+        space = before.last_probe.space_index if before.last_probe else None
+        if before.mode == Mode.LIFT and after.mode == Mode.DISPLACE:
+            lifts[after.probes_done] = [space, hand_open(after), None]
+        if before.mode == Mode.DISPLACE and after.mode == Mode.APPROACH_PALM:
+            lifts[before.probes_done][2] = hand_open(after)
+    assert sorted(lifts) == [1, 2, 3]
+    palmar = [v for v in lifts.values() if v[0] == 0]
+    thumb_fingers = [v for v in lifts.values() if v[0] == 1]
+    assert len(palmar) == 2 and len(thumb_fingers) == 1
+    assert any(not at_lift_end for _, at_lift_end, _ in palmar)
+    assert all(at_displace_end for _, _, at_displace_end in palmar)
+    assert all(at_lift_end for _, at_lift_end, _ in thumb_fingers)
+
+
 def test_bad_experiment_name_is_rejected():
     """An unknown experiment is a one-line ValueError naming it."""
     with pytest.raises(ValueError) as info:
@@ -196,14 +241,12 @@ def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
     assert set(kin.velocity_limit[~hand.arm_mask]) == {12.0}
 
 
-def test_fast_return_slow_zone_grows_with_the_palms_motion(dut):
-    """The extra slow zone of each closing joint is how far the palm's motion since sensing
-    carried the tactile corners it moves, over its lever: zero when the palm has not moved,
-    and after turning the wrist it matches the corners' displacement computed by forward
-    kinematics (the hand's joints unchanged)."""
+def test_fast_return_slow_zone_grows_with_the_hands_motion(dut):
+    """The extra slow zone of each closing joint is how far the tactile corners it moves have
+    been carried between sensing and the full return's configuration, over its lever: zero
+    when nothing moved, and after a turn of the wrist and a displacement of finger joints it
+    matches the corners' displacement computed by forward kinematics."""
     from pydrake.multibody.tree import BodyIndex
-
-    from drake_wbgrasp.probe import ControllerState, Mode
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
     plant, scratch = kin.plant, controller._scratch
@@ -216,24 +259,24 @@ def test_fast_return_slow_zone_grows_with_the_palms_motion(dut):
                           .multiply(c) for c in hand.region_corners[r]]
                          for r, b in enumerate(hand.region_body_index)])
 
-    palm = plant.get_body(BodyIndex(hand.palm_body_index)).body_frame()
     before = corners(qa)
-    X_WP = palm.CalcPoseInWorld(scratch)
-    in_palm = np.einsum("ij,rkj->rki", X_WP.inverse().rotation().matrix(), before) \
-        + X_WP.inverse().translation()
-    s = ControllerState(mode=Mode.DISPLACE, phase_start=0.0, qa_command=qa,
-                        palm_sensed=X_WP, corners_in_palm=in_palm)
-    np.testing.assert_allclose(controller._palm_moved_angle(s), 0.0, atol=1e-12)
+    np.testing.assert_allclose(controller._moved_angle(before, qa), 0.0, atol=1e-12)
 
     moved_q = qa.copy()
     moved_q[kin.joint_names.index("wrist_yaw")] += 0.2
-    after = corners(moved_q)  # leaves the scratch context at moved_q
-    angle = controller._palm_moved_angle(s)
+    moved_q[kin.joint_names.index("index_middle_joint")] += 0.1
+    after = corners(moved_q)
+    angle = controller._moved_angle(before, moved_q)
     distance = np.linalg.norm(after - before, axis=2).max(axis=1)
     closing = np.flatnonzero(hand.closing_direction)
     for j in closing:
         expected = distance[hand.joint_region_mask[j]].max() / controller._levers[j]
         assert angle[j] == pytest.approx(expected, rel=1e-9)
     assert np.all(angle[hand.closing_direction == 0] == 0.0)
-    # A 0.2 rad turn of the wrist moves the fingertips by centimetres.
+    # A 0.2 rad turn of the wrist moves the fingertips by centimetres, and the
+    # index's middle joint adds to its distal phalanx's share.
     assert distance.max() > 0.01
+    r = hand.region_names.index("index_distal")
+    wrist_only = qa.copy()
+    wrist_only[kin.joint_names.index("wrist_yaw")] += 0.2
+    assert distance[r] > np.linalg.norm(corners(wrist_only) - before, axis=2).max(axis=1)[r]

@@ -13,6 +13,7 @@ from drake_wbgrasp.probe import (
     next_mode,
     palm_approach_done,
     proximal_joints,
+    ramped_return_rate,
     reacquire_goal,
     return_step,
 )
@@ -133,6 +134,28 @@ def test_return_step_is_guarded_and_never_overshoots():
     blocked = np.array([False, True, False, False])
     new = return_step(q, direction, goal, 5.0, 0.01, blocked)
     np.testing.assert_allclose(new, [0.02, 0.0, -0.05, 0.2])
+
+
+def test_ramped_return_is_fast_far_away_and_arrives_at_the_base_rate():
+    """The rate is base + remaining / ramp time, capped at the maximum; 0 ramp time gives the
+    base rate; a return driven by it reaches its goal without overshoot, its last steps at
+    no more than twice the base rate, and in fewer ticks than at the base rate alone."""
+    base, fastest, ramp, dt = np.array([4.0, 2.0]), 12.0, 0.03, 0.01
+    q, goal = np.array([0.0, 0.0]), np.array([1.4, 0.01])
+    rate = ramped_return_rate(q, goal, base, fastest, ramp)
+    np.testing.assert_allclose(rate, [12.0, 2.0 + 0.01 / 0.03])
+    np.testing.assert_allclose(ramped_return_rate(q, goal, base, fastest, 0.0), base)
+    direction, blocked = np.array([1.0, 1.0]), np.zeros(2, dtype=bool)
+    ticks, last = 0, None
+    while np.any(q < goal - 1e-12):
+        rates = ramped_return_rate(q, goal, base, fastest, ramp)
+        new = return_step(q, direction, goal, rates, dt, blocked)
+        assert np.all(new <= goal + 1e-12)
+        last, q = (new - q) / dt, new
+        ticks += 1
+        assert ticks < 100
+    assert last[0] <= 2 * base[0]
+    assert ticks < int(np.ceil(1.4 / (base[0] * dt)))
 
 
 def test_reacquire_goal_undoes_the_lift_less_the_slow_zone():
