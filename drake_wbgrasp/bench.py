@@ -13,6 +13,12 @@ markdown table (and writes bench.json with --out):
   process; the ratio is of their medians. The replay's final robot positions
   are compared with the closed loop's (a faithful replay gives the same
   motion: "replay fidelity");
+- the floor of any Python guard at the controller's rate: the same replay
+  with the tactile sensor and one Python system added that, every tick,
+  reads the sensor's force and compares it with the contact threshold, and
+  does nothing else (the least a guarded Python controller does), timed
+  alongside; its ratio to the physics-only replay is what a closed loop
+  with such a guard cannot beat;
 - per-probe wall and sim time;
 - throughput with 1 and 2 worker processes (each a long-lived `TrialRunner`,
   as `python -m drake_wbgrasp.experiments` runs them) and their ratio, with
@@ -52,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -64,7 +70,8 @@ from drake_wbgrasp.scenario import (
     load_scenario,
     scenario_to_yaml,
 )
-from drake_wbgrasp.scene import Scene, add_scene
+from drake_wbgrasp.scene import TACTILE_REGIONS, Scene, add_scene
+from drake_wbgrasp.tactile import TactileSensor
 from drake_wbgrasp.trial import TrialRunner, sample_initial_condition
 
 #: The full default run the extrapolation is for: every experiment, with the
@@ -83,6 +90,7 @@ ROWS: tuple[tuple[str, str, str], ...] = (
     ("closed_loop_wall_s", "closed-loop trial wall", "s"),
     ("physics_only_wall_s", "physics-only replay wall", "s"),
     ("closed_over_physics", "closed loop / physics only", "ratio"),
+    ("guard_floor_over_physics", "floor: physics + a Python guard / physics only", "ratio"),
     ("trial_setup_wall_s", "trial set-up wall (context + IK)", "s"),
     ("replay_fidelity_rad", "replay fidelity: max final |dq|", "rad"),
     ("probe_wall_s", "per-probe wall", "s"),
@@ -139,18 +147,51 @@ def command_trajectory(sample_times: np.ndarray, samples: np.ndarray,
     return PiecewisePolynomial.ZeroOrderHold(breaks, np.hstack([samples, samples[:, -1:]]))
 
 
+class PythonGuardFloor(LeafSystem):
+    """The least a guarded Python controller does each tick: read the
+    tactile force and compare it with the contact threshold (the bench's
+    floor; it commands nothing).
+
+    Input ports:
+        tactile_force: per region contact force, N.
+    """
+
+    def __init__(self, num_regions: int, period: float, threshold: float):
+        super().__init__()
+        self._force = self.DeclareVectorInputPort("tactile_force", num_regions)
+        self._threshold = threshold
+        self.touches = 0  # ticks that saw a touch (so the work is not dead)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _update(self, context, state):
+        if np.any(self._force.Eval(context) > self._threshold):
+            self.touches += 1
+        return EventStatus.DidNothing()
+
+
 def build_replay_diagram(scenario: Scenario, sample_times: np.ndarray,
-                         samples: np.ndarray) -> ReplayDiagram:
+                         samples: np.ndarray, *, python_guard: bool = False) -> ReplayDiagram:
     """The plant and scene graph alone, the robot's desired-state input fed
-    by a zero-order-hold replay of `samples` (see `command_trajectory`)."""
+    by a zero-order-hold replay of `samples` (see `command_trajectory`).
+    With `python_guard`, also the tactile sensor and a `PythonGuardFloor`
+    ticking at the controller's period."""
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     source = builder.AddNamedSystem("command_replay", TrajectorySource(
         command_trajectory(sample_times, samples, scenario.plant_config.time_step)))
     builder.Connect(source.get_output_port(),
                     scene.plant.get_desired_state_input_port(scene.robot))
+    if python_guard:
+        sensor = builder.AddNamedSystem("tactile_sensor", TactileSensor(
+            TACTILE_REGIONS, scene.region_geometry, scene.robot_geometries))
+        builder.Connect(scene.plant.get_contact_results_output_port(),
+                        sensor.GetInputPort("contact_results"))
+        guard = builder.AddNamedSystem("python_guard", PythonGuardFloor(
+            len(TACTILE_REGIONS), scenario.controller.period,
+            scenario.controller.contact_force_threshold))
+        builder.Connect(sensor.GetOutputPort("force"), guard.GetInputPort("tactile_force"))
     diagram = builder.Build()
-    diagram.set_name("physics_only_replay")
+    diagram.set_name("physics_python_guard_replay" if python_guard else "physics_only_replay")
     return ReplayDiagram(diagram=diagram, scene=scene, source=source)
 
 
@@ -303,7 +344,8 @@ def measure_closed_vs_physics(scenario: Scenario, jobs: Sequence[tuple[str, int]
             *logged_commands(log_runner, experiment), scenario.plant_config.time_step)
         setup_wall, q0 = initial_positions(log_runner, experiment, trial)
         replay = build_replay_diagram(scenario, sample_times, samples)
-        prepared.append((experiment, trial, logged, q0, setup_wall, (replay, end_time)))
+        floor = build_replay_diagram(scenario, sample_times, samples, python_guard=True)
+        prepared.append((experiment, trial, logged, q0, setup_wall, (replay, floor, end_time)))
 
     per_job = []
     for experiment, trial, logged, _, setup_wall, _ in prepared:
@@ -313,15 +355,20 @@ def measure_closed_vs_physics(scenario: Scenario, jobs: Sequence[tuple[str, int]
                         "terminated": logged.terminated,
                         "repeated_batches": logged.repeated_batches,
                         "probe_sim_s": probe_sim_durations(logged.probes),
-                        "closed_wall_s": [], "physics_wall_s": [],
+                        "closed_wall_s": [], "physics_wall_s": [], "guard_floor_wall_s": [],
                         "closed_vs_logged_rad": 0.0, "replay_fidelity_rad": 0.0})
     for _ in range(repeats):
-        for record, (experiment, trial, logged, q0, _, (replay, end_time)) in zip(
+        for record, (experiment, trial, logged, q0, _, (replay, floor, end_time)) in zip(
                 per_job, prepared, strict=True):
             closed = run_closed_loop(closed_runner, experiment, trial)
             physics_wall, q_replay = simulate_replay(replay, q0, end_time)
+            floor_wall, q_floor = simulate_replay(floor, q0, end_time)
             record["closed_wall_s"].append(closed.wall_s)
             record["physics_wall_s"].append(physics_wall)
+            record["guard_floor_wall_s"].append(floor_wall)
+            # The guard only reads: its replay moves the robot exactly as the other.
+            record["replay_fidelity_rad"] = max(
+                record["replay_fidelity_rad"], float(np.max(np.abs(q_floor - q_replay))))
             # The closed loop is deterministic (the log sink only publishes),
             # and the replay should end where the closed loop did.
             record["closed_vs_logged_rad"] = max(
@@ -553,6 +600,7 @@ def summarize(closed: dict, throughput: dict[int, dict], *, probes: int) -> dict
     jobs = closed["jobs"]
     closed_medians = [_median(j["closed_wall_s"]) for j in jobs]
     physics_medians = [_median(j["physics_wall_s"]) for j in jobs]
+    floor_medians = [_median(j.get("guard_floor_wall_s", [])) for j in jobs]
     rtf = [j["sim_s"] / w for j in jobs for w in j["closed_wall_s"] if w > 0]
     rtf_physics = [j["sim_s"] / w for j in jobs for w in j["physics_wall_s"] if w > 0]
     probe_wall = [w / j["probes"] for j in jobs if j["probes"] for w in j["closed_wall_s"]]
@@ -565,6 +613,8 @@ def summarize(closed: dict, throughput: dict[int, dict], *, probes: int) -> dict
         "physics_only_wall_s": _median([w for j in jobs for w in j["physics_wall_s"]]),
         "closed_over_physics": (sum(closed_medians) / sum(physics_medians)
                                 if sum(physics_medians) > 0 else math.nan),
+        "guard_floor_over_physics": (sum(floor_medians) / sum(physics_medians)
+                                     if sum(physics_medians) > 0 else math.nan),
         "trial_setup_wall_s": _median([j["setup_wall_s"] for j in jobs]),
         "replay_fidelity_rad": max(j["replay_fidelity_rad"] for j in jobs),
         "probe_wall_s": _median(probe_wall),
@@ -572,6 +622,8 @@ def summarize(closed: dict, throughput: dict[int, dict], *, probes: int) -> dict
     })
     notes = {
         "closed_over_physics": f"{len(jobs)} trial(s), alternated; issue target <= 1.15",
+        "guard_floor_over_physics": ("the same replay with the sensor and a Python "
+                                     "system reading its force every tick, alternated"),
         "replay_fidelity_rad": "replay vs closed loop, robot positions at the end",
         "probe_wall_s": f"trial wall / {probes} probes, median",
         "probe_sim_s": (f"median; mean {statistics.fmean(probe_sim):.3g} s"

@@ -94,22 +94,30 @@ class HandDescription:
     region_corners: tuple = ()
 
 
+def corner_levers(kinematics: ActuatedKinematics, context, hand: HandDescription,
+                  qa: np.ndarray) -> np.ndarray:
+    """(J, R, 8): how fast each tactile region's corner moves per unit rate
+    of each closing joint (through its couplers) at configuration qa, m/rad;
+    0 for joints that do not close."""
+    plant = kinematics.plant
+    plant.SetPositions(context, kinematics.robot, kinematics.full_positions(qa))
+    corners = np.array(hand.region_corners, dtype=float)
+    levers = np.zeros((kinematics.num_actuated, *corners.shape[:2]))
+    closing = np.flatnonzero(hand.closing_direction)
+    for r, body_index in enumerate(hand.region_body_index):
+        frame = plant.get_body(BodyIndex(body_index)).body_frame()
+        J = kinematics.points_jacobian(context, frame, corners[r])
+        speeds = np.linalg.norm(J[:, closing].reshape(len(corners[r]), 3, -1), axis=1)
+        levers[closing, r, :] = speeds.T
+    return levers
+
+
 def closing_levers(kinematics: ActuatedKinematics, context, hand: HandDescription,
                    qa: np.ndarray) -> np.ndarray:
     """Per actuated joint, the fastest a tactile region's corner moves per
     unit rate of that joint (through its couplers) at configuration qa, m/rad;
     0 for joints that do not close."""
-    plant = kinematics.plant
-    plant.SetPositions(context, kinematics.robot, kinematics.full_positions(qa))
-    lever = np.zeros(kinematics.num_actuated)
-    closing = np.flatnonzero(hand.closing_direction)
-    for r, body_index in enumerate(hand.region_body_index):
-        frame = plant.get_body(BodyIndex(body_index)).body_frame()
-        J = kinematics.points_jacobian(context, frame, hand.region_corners[r])
-        for corner in range(len(hand.region_corners[r])):
-            speeds = np.linalg.norm(J[3 * corner:3 * corner + 3, closing], axis=0)
-            lever[closing] = np.maximum(lever[closing], speeds)
-    return lever
+    return corner_levers(kinematics, context, hand, qa).max(axis=(1, 2))
 
 
 class GraspController(LeafSystem):
@@ -165,8 +173,9 @@ class GraspController(LeafSystem):
         # guarded close is how far the fastest point moves in a tick (a
         # finger's base joint swings its tip on a long lever). The levers are
         # taken at the open preshape.
-        levers = closing_levers(kinematics, self._scratch, hand,
-                                np.clip(initial_command, self._lower, self._upper))
+        self._corner_levers = corner_levers(kinematics, self._scratch, hand,
+                                            np.clip(initial_command, self._lower, self._upper))
+        levers = self._corner_levers.max(axis=(1, 2))
         self._levers = levers
         self._corners = np.array(hand.region_corners, dtype=float)  # (R, 8, 3)
         # Every rate the controller generates also stays within the model's
@@ -249,9 +258,50 @@ class GraspController(LeafSystem):
         else:
             output.SetFromVector(s.desired)
 
-    def _return_rates(self, qa: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        return ramped_return_rate(qa, goal, self._return_rate, self._return_max_rate,
-                                  self._config.finger_return_ramp_time)
+    def _return_rates(self, s: ControllerState, qa: np.ndarray) -> np.ndarray:
+        """Per joint, the fast return's rate this tick, rad/s [ours].
+
+        The base rate holds no corner above finger_return_tip_speed; above
+        it, a joint may go as fast as the tactile planes allow: the object
+        is taken to be convex (the paper's cylinder), so it lies behind the
+        tangent plane of every contact the hand sensed at the last probe
+        (position and normal as sensed), and a corner in front of one of
+        those planes by a distance d is at least d from the object. A joint
+        then moves its corners by at most (d - finger_return_clearance) / 2
+        a tick, so that a touch the guard sees a tick late has not pressed
+        in; its rate also tapers to the base rate over the return's last
+        ticks (finger_return_ramp_time) and stays within finger_return_speed
+        and the model's velocity limit. Where no plane clears a corner by
+        more than the margin, the joint returns at the base rate (faster
+        than the clearance allows: the slow zone and the guard are what
+        protect that part, as before). Needs the scratch context at the
+        measured configuration.
+        """
+        config = self._config
+        base = np.broadcast_to(self._return_rate, qa.shape)
+        direction = self._hand.closing_direction
+        returning = (direction != 0) & (direction * (s.return_goal - qa) > 0)
+        if config.finger_return_ramp_time <= 0.0 or s.last_probe is None \
+                or len(s.last_probe.positions) == 0 or not returning.any():
+            return base
+        self._sync_kinematics()
+        ramped = ramped_return_rate(qa, s.return_goal, self._return_rate,
+                                    self._return_max_rate, config.finger_return_ramp_time)
+        corners = self._corners_world().reshape(-1, 3)  # measured configuration
+        probe = s.last_probe
+        # In front of plane c: -(n_c . (x - p_c)) (n_c points into the object).
+        ahead = -((corners[:, None, :] - probe.positions[None, :, :]) * probe.normals[None, :, :]
+                  ).sum(axis=2)
+        clearance = ahead.max(axis=1).reshape(self._corners.shape[:2])  # (R, 8)
+        travel = np.maximum(clearance - config.finger_return_clearance, 0.0) / 2.0
+        # Per joint, the rate at which its fastest-closing corner relative
+        # to its clearance moves that far in a tick (corner levers taken at
+        # the open preshape).
+        allowed = np.divide(np.broadcast_to(travel, self._corner_levers.shape),
+                            config.period * self._corner_levers,
+                            out=np.full(self._corner_levers.shape, np.inf),
+                            where=self._corner_levers > 0).min(axis=(1, 2))
+        return np.maximum(base, np.minimum(ramped, allowed))
 
     def _sync_kinematics(self) -> None:
         """Puts this tick's measured positions into the scratch context."""
@@ -396,7 +446,7 @@ class GraspController(LeafSystem):
             # (return_step leaves the arm's joints alone: they do not close.)
             blocked = joints_blocked(touching, hand.joint_region_mask)
             qa = return_step(qa, hand.closing_direction, s.return_goal,
-                             self._return_rates(qa, s.return_goal), config.period, blocked)
+                             self._return_rates(s, qa), config.period, blocked)
         if done:
             return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
                                qa_command=qa, stopped=np.zeros_like(s.stopped))
@@ -415,7 +465,7 @@ class GraspController(LeafSystem):
                                    self._closed, self._closing_rate, config.period,
                                    self._proximal, return_goal=s.return_goal,
                                    return_rate=None if s.return_goal is None else
-                                   self._return_rates(qa_start, s.return_goal))
+                                   self._return_rates(s, qa_start))
         closing = hand.closing_direction != 0
         if stopped[closing].all() or t - s.phase_start >= config.max_phase_time:
             return self._sense(context, s.evolve(qa_command=qa), t, touching)
@@ -473,7 +523,7 @@ class GraspController(LeafSystem):
         pads_sensed = np.array([X_WP.multiply(p) for p in hand.palm_pad_points])
         # Every tactile corner where the hand sensed (measured configuration):
         # the fast return stops short of these by how far the hand's own
-        # motion since has carried them (see `_moved_angle`).
+        # motion since has carried them (see `_return_plan`).
         corners_sensed = self._corners_world()
         lift_goal = np.where(
             hand.closing_direction != 0,
@@ -547,19 +597,34 @@ class GraspController(LeafSystem):
             out[r] = self._corners[r] @ X_WB.rotation().matrix().T + X_WB.translation()
         return out
 
-    def _moved_angle(self, corners_sensed: np.ndarray, qa_full: np.ndarray) -> np.ndarray:
-        """Per closing joint, the extra slow zone (rad) that covers how far
-        the tactile corners it moves have been carried between sensing
-        (`corners_sensed`) and configuration `qa_full`, the full return's
-        (the command, with the closing joints back through their lift's
-        opening): the palm's motion and the displacement's own motion of
-        the hand's joints, over the joint's lever; 0 for other joints.
-        Leaves the scratch context at qa_full."""
+    def _corners_at(self, qa: np.ndarray) -> np.ndarray:
+        """`_corners_world` at actuated configuration qa (leaves the scratch
+        context there)."""
+        self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa))
+        return self._corners_world()
+
+    def _per_joint(self, per_region: np.ndarray) -> np.ndarray:
+        """Per actuated joint, the largest of `per_region` over the regions
+        it moves (0 for joints that do not close)."""
         hand = self._hand
-        self._plant.SetPositions(self._scratch, self._kin.robot, self._kin.full_positions(qa_full))
-        moved = np.linalg.norm(self._corners_world() - corners_sensed, axis=2).max(axis=1)
-        per_joint = np.where(hand.joint_region_mask, moved[None, :], 0.0).max(axis=1)
-        return np.where(self._levers > 0, per_joint / np.maximum(self._levers, 1e-9), 0.0)
+        per_joint = np.where(hand.joint_region_mask, per_region[None, :], 0.0).max(axis=1)
+        return np.where(hand.closing_direction != 0, per_joint, 0.0)
+
+    def _return_plan(self, s: ControllerState, qa: np.ndarray) -> np.ndarray:
+        """Per closing joint, the re-grasp's extra slow zone (rad): how far
+        the tactile corners it moves have been carried between sensing
+        (`s.corners_sensed`, measured) and the full return's configuration
+        (qa, the command at the displacement's end, with the closing joints
+        back through their lift's opening), over its lever; 0 for other
+        joints. Forward kinematics of the controller's own commands: the
+        palm's motion, the displacement's joint motion and the guard's
+        press, no object geometry. Leaves the scratch context at qa_full.
+        """
+        closing = self._hand.closing_direction != 0
+        qa_full = np.where(closing, qa + s.lift_opening, qa)
+        moved = np.linalg.norm(self._corners_at(qa_full) - s.corners_sensed, axis=2).max(axis=1)
+        return np.where(self._levers > 0,
+                        self._per_joint(moved) / np.maximum(self._levers, 1e-9), 0.0)
 
     def _collided(self, context) -> bool:
         return bool(np.any(self._force.Eval(context) > GUARD_FORCE))
@@ -600,12 +665,11 @@ class GraspController(LeafSystem):
             hand, clear = self._hand, not collided and not touching.any()
             approach_fast = self._palm_gap(s.pads_sensed) - config.palm_slow_zone \
                 if clear else 0.0
-            closing = hand.closing_direction != 0
-            qa_full = np.where(closing, qa + s.lift_opening, qa)
+            extra_slow = self._return_plan(s, qa)
             return_goal = np.where(
-                closing,
+                hand.closing_direction != 0,
                 reacquire_goal(qa, s.lift_opening, hand.closing_direction,
-                               self._slow_angle + self._moved_angle(s.corners_sensed, qa_full)),
+                               self._slow_angle + extra_slow),
                 qa)
             return self._enter(s, Mode.APPROACH_PALM, t, qa_command=qa, targets=(),
                                first_palm_touch=-1.0, return_goal=return_goal,

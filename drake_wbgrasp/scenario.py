@@ -152,10 +152,16 @@ class ControllerConfig:
             adds how far the hand's own motion since sensing (the palm's and
             the displacement's, to the full return's configuration) has
             carried those corners.
-        finger_return_ramp_time: the fast return's rate rises above the
+        finger_return_ramp_time: the fast return's rate may rise above the
             finger_return_tip_speed rate by the angle still to go over this
             time, up to finger_return_speed and the model's velocity limit,
-            s (0: no rise).
+            s (0: no rise), and only as far as the tactile planes clear the
+            corners the joint moves (finger_return_clearance).
+        finger_return_clearance: the margin, m, by which a corner must be
+            in front of a tangent plane sensed at the last probe before the
+            return speeds up for it (covers how far the sensed centroid lies
+            inside the object, and normal error); a joint moves its corners
+            by at most half the rest a tick.
     """
 
     period: float = 0.01
@@ -210,6 +216,7 @@ class ControllerConfig:
     finger_return_tip_speed: float = 0.6
     finger_slow_zone: float = 0.006
     finger_return_ramp_time: float = 0.03
+    finger_return_clearance: float = 0.004
     # [ours] The lift's accuracy does not matter, only that it clears: it
     # ends within 2 mm of its 6 mm, once the hand has opened (away from the
     # object, so at the model's velocity limit, faster than it closes).
@@ -280,6 +287,18 @@ def _check_positive(path: str, value) -> None:
         raise ValueError(f"{path}: {value!r}: must be a positive number")
 
 
+def _check_non_negative(path: str, value) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not (
+            math.isfinite(value) and value >= 0):
+        raise ValueError(f"{path}: {value!r}: must be a number >= 0")
+
+
+#: Controller fields for which 0 is meaningful (no margin, no ramp, no fast
+#: return); every other controller field must be positive.
+_CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
+                            "finger_return_clearance")
+
+
 def validate_scenario(scenario: Scenario) -> Scenario:
     """Checks values the schema's types cannot; raises a one-line ValueError."""
     c = scenario.cylinder
@@ -291,9 +310,8 @@ def validate_scenario(scenario: Scenario) -> Scenario:
         raise ValueError(f"cylinder.rpy_deg: {c.rpy_deg!r}: must be 3 numbers [r, p, y]")
     _check_positive("plant_config.time_step", scenario.plant_config.time_step)
     for f in dataclasses.fields(ControllerConfig):
-        if f.name in ("joint_limit_margin",):
-            continue
-        _check_positive(f"controller.{f.name}", getattr(scenario.controller, f.name))
+        check = _check_non_negative if f.name in _CONTROLLER_ZERO_ALLOWED else _check_positive
+        check(f"controller.{f.name}", getattr(scenario.controller, f.name))
     e = scenario.experiment
     for name in ("trials", "probes"):
         value = getattr(e, name)

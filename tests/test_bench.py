@@ -91,6 +91,15 @@ def test_replay_has_no_python_systems_and_lagged_commands_are_detected():
     _, q_late = bench.simulate_replay(late, q0, end)
     assert np.max(np.abs(q_late - closed.q_final)) > 10 * REPLAY_TOLERANCE_RAD
 
+    # The floor's guard ticks at the controller's period, sees the touches the
+    # closed loop made, and does not change the motion.
+    floor = bench.build_replay_diagram(scenario, sample_times, samples, python_guard=True)
+    guard = floor.diagram.GetSubsystemByName("python_guard")
+    _, q_floor = bench.simulate_replay(floor, q0, end)
+    np.testing.assert_array_equal(q_floor, q_on_time)
+    ticks = end / scenario.controller.period
+    assert 0.2 * ticks < guard.touches < ticks
+
 
 def test_bad_input_is_one_line_and_status_2(capsys):
     """An unknown experiment is refused before anything runs."""

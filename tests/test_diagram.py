@@ -241,42 +241,108 @@ def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
     assert set(kin.velocity_limit[~hand.arm_mask]) == {12.0}
 
 
-def test_fast_return_slow_zone_grows_with_the_hands_motion(dut):
-    """The extra slow zone of each closing joint is how far the tactile corners it moves have
-    been carried between sensing and the full return's configuration, over its lever: zero
-    when nothing moved, and after a turn of the wrist and a displacement of finger joints it
-    matches the corners' displacement computed by forward kinematics."""
+def _sensed_and_lifted(controller, kin, hand, preshape):
+    """A sensed configuration (fingers partly closed, elbow bent) and its lift goal."""
+    closing = hand.closing_direction != 0
+    sensed = preshape.copy()
+    sensed[kin.joint_names.index("elbow")] = 1.5
+    sensed = np.clip(sensed + 0.6 * hand.closing_direction, controller._lower, controller._upper)
+    lift_goal = np.where(closing, np.clip(sensed - 0.5 * hand.closing_direction,
+                                          controller._lower, controller._upper), sensed)
+    return sensed, lift_goal
+
+
+def _world_corners(kin, hand, scratch, q):
     from pydrake.multibody.tree import BodyIndex
 
+    plant = kin.plant
+    plant.SetPositions(scratch, kin.robot, kin.full_positions(q))
+    return np.array([[plant.get_body(BodyIndex(b)).body_frame().CalcPoseInWorld(scratch)
+                      .multiply(c) for c in hand.region_corners[r]]
+                     for r, b in enumerate(hand.region_body_index)])
+
+
+def test_return_plan_follows_the_hands_own_motion(dut):
+    """The re-grasp's extra slow zone per closing joint is how far the tactile corners it moves
+    have been carried between sensing and the full return's configuration, over its lever
+    (forward kinematics): zero when nothing moved; after a 0.2 rad wrist turn and a
+    displacement of the index's middle joint, the corners' displacement (centimetres); the
+    index's middle joint alone gives the index's joints a zone and no other finger one."""
+    from drake_wbgrasp.probe import ControllerState, Mode
+
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
-    plant, scratch = kin.plant, controller._scratch
-    qa = dut.preshape.copy()
-    qa[kin.joint_names.index("elbow")] = 1.5
+    scratch = controller._scratch
+    closing = hand.closing_direction != 0
+    sensed, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
+    before = _world_corners(kin, hand, scratch, sensed)
+    s = ControllerState(mode=Mode.DISPLACE, phase_start=0.0, qa_command=lift_goal,
+                        lift_goal=lift_goal, lift_opening=sensed - lift_goal,
+                        corners_sensed=before)
+    np.testing.assert_allclose(controller._return_plan(s, lift_goal), 0.0, atol=1e-9)
 
-    def corners(q):
-        plant.SetPositions(scratch, kin.robot, kin.full_positions(q))
-        return np.array([[plant.get_body(BodyIndex(b)).body_frame().CalcPoseInWorld(scratch)
-                          .multiply(c) for c in hand.region_corners[r]]
-                         for r, b in enumerate(hand.region_body_index)])
+    def displaced(**changes):
+        qa = lift_goal.copy()
+        for name, delta in changes.items():
+            qa[kin.joint_names.index(name)] += delta
+        return qa
 
-    before = corners(qa)
-    np.testing.assert_allclose(controller._moved_angle(before, qa), 0.0, atol=1e-12)
-
-    moved_q = qa.copy()
-    moved_q[kin.joint_names.index("wrist_yaw")] += 0.2
-    moved_q[kin.joint_names.index("index_middle_joint")] += 0.1
-    after = corners(moved_q)
-    angle = controller._moved_angle(before, moved_q)
-    distance = np.linalg.norm(after - before, axis=2).max(axis=1)
-    closing = np.flatnonzero(hand.closing_direction)
-    for j in closing:
+    opening = np.where(closing, sensed - lift_goal, 0.0)
+    qa = displaced(wrist_yaw=0.2, index_middle_joint=0.1)
+    slow = controller._return_plan(s, qa)
+    distance = np.linalg.norm(_world_corners(kin, hand, scratch, qa + opening) - before,
+                              axis=2).max(axis=1)
+    for j in np.flatnonzero(closing):
         expected = distance[hand.joint_region_mask[j]].max() / controller._levers[j]
-        assert angle[j] == pytest.approx(expected, rel=1e-9)
-    assert np.all(angle[hand.closing_direction == 0] == 0.0)
-    # A 0.2 rad turn of the wrist moves the fingertips by centimetres, and the
-    # index's middle joint adds to its distal phalanx's share.
+        assert slow[j] == pytest.approx(expected, rel=1e-9)
+    assert np.all(slow[~closing] == 0.0)
     assert distance.max() > 0.01
-    r = hand.region_names.index("index_distal")
-    wrist_only = qa.copy()
-    wrist_only[kin.joint_names.index("wrist_yaw")] += 0.2
-    assert distance[r] > np.linalg.norm(corners(wrist_only) - before, axis=2).max(axis=1)[r]
+    # Only the index's middle joint displaced: the index's joints get a zone, no other.
+    slow = controller._return_plan(s, displaced(index_middle_joint=0.1))
+    index = np.array([n.startswith("index_") for n in kin.joint_names]) & closing
+    assert np.all(slow[index] > 0.01) and np.allclose(slow[closing & ~index], 0.0, atol=1e-9)
+
+
+def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
+    """Without sensed contacts the return runs at its base rate; with a sensed plane far in
+    front of every corner, at the ramp's rate (12 rad/s far from the goal); with a plane
+    level with the highest corner, at the base rate again; in between, every corner moves in
+    a tick at most half its clearance beyond the margin (corner levers from forward
+    kinematics), and no rate exceeds the model's velocity limit."""
+    from drake_wbgrasp.probe import ControllerState, Mode, ProbeSnapshot
+
+    controller, kin, hand = dut.controller, dut.kinematics, dut.hand
+    config, scratch = controller._config, controller._scratch
+    closing = hand.closing_direction != 0
+    _, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
+    goal = np.where(closing, controller._closed, lift_goal)  # far: the ramp is at its top
+    corners = _world_corners(kin, hand, scratch, lift_goal).reshape(-1, 3)
+    down = np.array([0.0, 0.0, -1.0])  # normal into the object: below the hand
+
+    def rates(plane_height):
+        probe = ProbeSnapshot(probe=1, time=0.0, space_index=0, regions=("palm_thumb_base",),
+                              positions=np.array([[0.0, 0.0, plane_height]]),
+                              normals=down[None, :], forces=np.ones(1),
+                              displacements=np.zeros((1, 3)))
+        s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
+                            return_goal=goal, last_probe=probe)
+        controller._q_pending = kin.full_positions(lift_goal)
+        return controller._return_rates(s, lift_goal)
+
+    base = controller._return_rate
+    s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
+                        return_goal=goal)
+    np.testing.assert_allclose(controller._return_rates(s, lift_goal), base)
+    low = corners[:, 2].min()
+    np.testing.assert_allclose(rates(low - 10.0)[closing],
+                               controller._return_max_rate[closing])
+    np.testing.assert_allclose(rates(corners[:, 2].max())[closing], base[closing])
+    height = low - 0.02
+    mid = rates(height)
+    clearance = (corners[:, 2] - height).reshape(len(hand.region_names), -1)
+    travel = np.maximum(clearance - config.finger_return_clearance, 0.0) / 2
+    faster = np.flatnonzero(closing & (mid > base + 1e-9))
+    assert len(faster) > 0
+    for j in faster:
+        moved = mid[j] * config.period * controller._corner_levers[j]
+        assert np.all(moved <= travel + 1e-12)
+    assert np.all(mid <= kin.velocity_limit + 1e-12)
