@@ -178,6 +178,8 @@ class GraspController(LeafSystem):
         levers = self._corner_levers.max(axis=(1, 2))
         self._levers = levers
         self._corners = np.array(hand.region_corners, dtype=float)  # (R, 8, 3)
+        self._corners_h = np.concatenate(  # homogeneous, (R, 8, 4)
+            [self._corners, np.ones((*self._corners.shape[:2], 1))], axis=2)
         # Every rate the controller generates also stays within the model's
         # velocity limits (the plant does not enforce them).
         vmax = kinematics.velocity_limit
@@ -591,11 +593,9 @@ class GraspController(LeafSystem):
     def _corners_world(self) -> np.ndarray:
         """(R, 8, 3) every tactile region's corners in the world at the
         scratch context's configuration, m."""
-        out = np.empty_like(self._corners)
-        for r, body_index in enumerate(self._hand.region_body_index):
-            X_WB = self._bodies[body_index].body_frame().CalcPoseInWorld(self._scratch)
-            out[r] = self._corners[r] @ X_WB.rotation().matrix().T + X_WB.translation()
-        return out
+        poses = np.array([self._bodies[b].body_frame().CalcPoseInWorld(self._scratch)
+                          .GetAsMatrix34() for b in self._hand.region_body_index])
+        return np.einsum("rij,rkj->rki", poses, self._corners_h)
 
     def _corners_at(self, qa: np.ndarray) -> np.ndarray:
         """`_corners_world` at actuated configuration qa (leaves the scratch

@@ -203,13 +203,15 @@ class ControllerConfig:
     # displacement's joint motion and the guard's 0.02 rad press). The
     # 6 mm covers the contact's sinking (1-2 mm) and a tick of slow travel;
     # on 24 trials x 40 probes 4 mm let one trial reach 3.05 mm. The return
-    # runs at up to 12 rad/s far from its goal and tapers over its last
-    # ticks (ramp time 0.03 s) to the rate at which no corner goes faster
-    # than 0.6 m/s (6 mm a tick); a constant 1.2 m/s had failed 2 of 24
-    # trials. The slow zones are taken at palm_speed and the closing rates,
-    # guarded. Against the earlier 12 mm plus the palm's motion and a
-    # constant 0.6 m/s return, on trials 0-7 of all three experiments
-    # (seed 0, 40 probes): 21 % less wall, worst penetration 2.33 vs 2.74 mm.
+    # runs at the rate that holds every corner to 0.6 m/s (6 mm a tick), or
+    # faster, up to 12 rad/s, where the tangent planes of the contacts
+    # sensed at the last probe clear the corners (the object taken convex:
+    # a corner moves at most half its clearance beyond 4 mm a tick), and it
+    # tapers to the base rate over its last ticks (0.03 s). The tapering
+    # return alone, at 12 rad/s everywhere, pushed 5 of 120 trials past the
+    # bound (4.2-4.3 mm: fingers meeting the object mid-sweep after a large
+    # displacement); held by the planes, those trials stay under 2.4 mm.
+    # The slow zones are taken at palm_speed and the closing rates, guarded.
     palm_return_speed: float = 0.06
     palm_slow_zone: float = 0.003
     finger_return_speed: float = 12.0
