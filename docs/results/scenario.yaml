@@ -45,9 +45,11 @@ controller:
   palm_slow_zone: 0.003
   finger_return_speed: 12.0
   finger_return_tip_speed: 0.6
-  finger_slow_zone: 0.012
+  finger_slow_zone: 0.006
+  finger_return_ramp_time: 0.03
+  finger_return_clearance: 0.004
   lift_tolerance: 0.002
-  finger_open_speed: 10.0
+  finger_open_speed: 12.0
 opposition_spaces:
 - name: palmar
   virtual_fingers:
