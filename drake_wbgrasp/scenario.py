@@ -80,7 +80,10 @@ class RobotStartConfig:
             cylinder's axis, m.
         offset_across_axis_max: largest horizontal offset across the axis, m.
         clearance: height of the palm's groove point above the cylinder's top
-            surface at the start, m.
+            surface at the start, m (a start whose tilt or offset still puts
+            robot geometry inside the object is raised along the palm's
+            normal until clear: `trial.START_MARGIN`; trials.csv records it
+            as start_raise_m).
     """
 
     yaw_deg_range: list[float] = field(default_factory=lambda: [-90.0, 90.0])

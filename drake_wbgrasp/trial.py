@@ -29,6 +29,13 @@ MAX_SIM_TIME_PER_PROBE = 4.0
 # [ours] How far past a joint limit the simulated joint may be before the
 # trial counts as broken, rad (SAP enforces limits as compliant constraints).
 JOINT_LIMIT_TOLERANCE = 0.02
+# [ours] A start whose robot geometry intersects the object (a tilt or an
+# offset can put a palm pad's edge below the cylinder's top even with the
+# groove 1.5 cm above it: 4 of the 80 starts of seeds 0 and 1, up to 4 mm)
+# is raised along the palm's normal by the depth plus this margin, m, until
+# nothing intersects; at most START_RAISES times.
+START_MARGIN = 0.005
+START_RAISES = 5
 # The simulation is advanced in chunks of this much sim time, s, with the
 # physics invariants checked between chunks.
 CHUNK = 0.25
@@ -131,6 +138,15 @@ class TrialRunner:
 
     def initial_configuration(self, grasp: GraspDiagram, initial: dict, context) -> np.ndarray:
         """Actuated joint positions of the start (inverse kinematics)."""
+        return self.start_configuration(grasp, initial, context)[0]
+
+    def start_configuration(self, grasp: GraspDiagram, initial: dict,
+                            context) -> tuple[np.ndarray, float]:
+        """The start's actuated joint positions (inverse kinematics) and how
+        far the palm was raised along its normal to clear the object, m (see
+        START_MARGIN; the true geometry is read here, where the experimenter
+        places the robot, never by the controller). Leaves the plant's
+        positions in `context` at the start."""
         plant, kin = grasp.scene.plant, grasp.kinematics
         pads = grasp.hand.palm_pad_points
         p_PG = pads.mean(axis=0)
@@ -139,11 +155,28 @@ class TrialRunner:
         for name, value in _IK_SEED.items():
             seed[kin.joint_names.index(name)] = value
         plant_context = plant.GetMyMutableContextFromRoot(context)
-        qa, residual = solve_frame_pose(kin, plant_context, plant.GetFrameByName(PALM_BODY),
-                                        X_WP, seed, grasp.hand.arm_mask)
-        if residual > 1e-4:
-            raise RuntimeError(f"start pose unreachable (IK residual {residual:.3g})")
-        return qa
+        scene_graph = grasp.scene.scene_graph
+        query_port = scene_graph.get_query_output_port()
+        raised = 0.0
+        for _ in range(START_RAISES + 1):
+            qa, residual = solve_frame_pose(kin, plant_context, plant.GetFrameByName(PALM_BODY),
+                                            X_WP, seed, grasp.hand.arm_mask)
+            if residual > 1e-4:
+                raise RuntimeError(f"start pose unreachable (IK residual {residual:.3g})")
+            plant.SetPositions(plant_context, grasp.scene.robot, kin.full_positions(qa))
+            query = query_port.Eval(scene_graph.GetMyContextFromRoot(context))
+            depth = max((pair.depth for pair in query.ComputePointPairPenetration()),
+                        default=0.0)
+            if depth <= 0.0:
+                return qa, raised
+            lift = depth + START_MARGIN
+            raised += lift
+            # The palm's normal points at the object: back off against it.
+            X_WP = RigidTransform(X_WP.rotation(),
+                                  X_WP.translation() - lift * X_WP.rotation().col(2))
+            seed = qa
+        raise RuntimeError(f"start pose intersects the object after raising the palm "
+                           f"{raised * 1000:.1f} mm")
 
     def run(self, experiment: str, trial: int) -> TrialResult:
         """One trial; never raises."""
@@ -173,7 +206,8 @@ class TrialRunner:
         grasp = self.diagram(experiment)
         diagram, plant, kin = grasp.diagram, grasp.scene.plant, grasp.kinematics
         context = diagram.CreateDefaultContext()
-        qa = self.initial_configuration(grasp, initial, context)
+        qa, raised = self.start_configuration(grasp, initial, context)
+        initial["start_raise_m"] = raised
         plant_context = plant.GetMyMutableContextFromRoot(context)
         plant.SetPositions(plant_context, grasp.scene.robot, kin.full_positions(qa))
         grasp.controller.set_initial_command(

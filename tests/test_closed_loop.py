@@ -59,3 +59,40 @@ def test_thumb_fingers_lowers_net_moment_after_a_good_palmar_start(runner):
     at_switch = rows[9]["net_moment"]
     last = np.mean([r["net_moment"] for r in rows[-3:]])
     assert last < 0.85 * at_switch
+
+
+def test_a_start_inside_the_object_is_raised_clear_and_others_are_untouched():
+    """Seed 1's trial 26 samples a start whose thumb-side palm pad is 4 mm inside the
+    cylinder: the palm is raised along its normal by the depth plus the margin and nothing
+    intersects; seed 0's trial 0 starts clear and is not moved. The raise is recorded."""
+    from drake_wbgrasp import trial as trial_module
+
+    def start(seed, index):
+        runner = TrialRunner(load_scenario(text=f"seed: {seed}"))
+        grasp = runner.diagram("palmar")
+        context = grasp.diagram.CreateDefaultContext()
+        qa, raised = runner.start_configuration(
+            grasp, sample_initial_condition(runner.scenario, index), context)
+        scene_graph = grasp.scene.scene_graph
+        query = scene_graph.get_query_output_port().Eval(
+            scene_graph.GetMyContextFromRoot(context))
+        depth = max((p.depth for p in query.ComputePointPairPenetration()), default=0.0)
+        return qa, raised, depth, runner, grasp
+
+    _, raised, depth, _, _ = start(1, 26)
+    assert depth == 0.0
+    assert 0.0035 + trial_module.START_MARGIN < raised < 0.0045 + 2 * trial_module.START_MARGIN
+    # Its first probe (which failed the penetration bound at 3.98 mm, from the start) now
+    # keeps it, and the trial records the raise.
+    runner = TrialRunner(load_scenario(
+        text="seed: 1\nexperiment: {trials: 27, probes: 1, switch_probe: 1}"))
+    result = runner.run("palmar", 26)
+    assert result.status == "ok", result.message
+    assert result.physics["max_penetration_m"] < runner.scenario.max_penetration
+    assert result.initial_condition["start_raise_m"] == pytest.approx(raised)
+
+    qa, raised, depth, runner, grasp = start(0, 0)
+    assert raised == 0.0 and depth == 0.0
+    np.testing.assert_array_equal(
+        qa, runner.initial_configuration(grasp, sample_initial_condition(runner.scenario, 0),
+                                         grasp.diagram.CreateDefaultContext()))

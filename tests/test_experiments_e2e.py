@@ -57,7 +57,7 @@ def test_the_command_end_to_end(tmp_path):
     with open(out_dir / "trials.csv", newline="") as stream:
         header = next(csv.reader(stream))
     assert header == [*cli.TRIAL_LEADING_COLUMNS, "yaw_deg", "tilt_x_deg", "tilt_y_deg",
-                      "offset_along_m", "offset_across_m", "max_penetration_m",
+                      "offset_along_m", "offset_across_m", "start_raise_m", "max_penetration_m",
                       "min_joint_limit_margin_rad", "untracked_contacts", "wall_s"]
     trial_rows = analysis.read_csv(out_dir / "trials.csv")
     assert [(row["experiment"], row["trial"], row["status"]) for row in trial_rows] == [
