@@ -11,6 +11,7 @@ import dataclasses
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import Box, Cylinder
 from pydrake.systems.framework import LeafSystem
 
 from drake_wbgrasp import grasp_math
@@ -36,6 +37,43 @@ class ProbeLog:
 
     def __deepcopy__(self, memo):
         return self
+
+
+#: The 28 vertex pairs of a box (every edge, face diagonal and body diagonal).
+_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
+                      dtype=float)
+_VERTEX_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
+
+
+def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float) -> float:
+    """How deep (m) a box reaches into a cylinder's side: the radius less
+    the box's least distance from the cylinder's axis (0 if it does not
+    reach in).
+
+    The depth of the box's deepest point below the curved surface, exact
+    away from the end caps (near a cap it over-states, never under-states).
+    The box projects along the axis onto a convex polygon, the hull of its 8
+    projected vertices; every segment between two vertices lies in that
+    hull and its boundary is made of such segments, so the least distance
+    from the axis to the polygon is the least over the 28 segments (the axis
+    passing through the box is not a case here: it would mean a depth of a
+    whole radius).
+
+    [ours] The logger's penetration watch uses this for the robot's boxes
+    against the cylinder instead of the scene graph's point-pair depth,
+    which for box-cylinder pairs (FCL's GJK/EPA) can jump: 3.06 mm reported
+    where the box reaches 1.03 mm in, in a step where the box hardly moved.
+    """
+    vertices = X_WB.multiply((_BOX_SIGNS * half_extents).T).T - X_WC.translation()
+    axis = X_WC.rotation().col(2)
+    radial = vertices - np.outer(vertices @ axis, axis)  # (8, 3), perpendicular to the axis
+    a, b = radial[_VERTEX_PAIRS[:, 0]], radial[_VERTEX_PAIRS[:, 1]]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(-np.einsum("ij,ij->i", a, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
+    nearest = a + t[:, None] * ab
+    distance = float(np.sqrt(np.einsum("ij,ij->i", nearest, nearest).min()))
+    return max(0.0, radius - distance)
 
 
 def _wrench(positions: np.ndarray, normals: np.ndarray) -> tuple[float, float]:
@@ -115,7 +153,28 @@ class ProbeLogger(LeafSystem):
             "query_object", AbstractValue.Make(QueryObject()))
         self._untracked = self.DeclareVectorInputPort("untracked_contacts", 1)
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
+        self._pair_kind: dict = {}  # (id_A, id_B) -> () or (box id, half extents, cylinder id, r)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+
+    def _pair_depth(self, query, pair) -> float:
+        key = (pair.id_A, pair.id_B)
+        kind = self._pair_kind.get(key)
+        if kind is None:
+            inspector = query.inspector()
+            shapes = {i: inspector.GetShape(i) for i in key}
+            boxes = [i for i in key if isinstance(shapes[i], Box)]
+            cylinders = [i for i in key if isinstance(shapes[i], Cylinder)]
+            kind = ()
+            if len(boxes) == 1 and len(cylinders) == 1:
+                box, cylinder = shapes[boxes[0]], shapes[cylinders[0]]
+                kind = (boxes[0], 0.5 * np.array([box.width(), box.depth(), box.height()]),
+                        cylinders[0], cylinder.radius())
+            self._pair_kind[key] = kind
+        if not kind:
+            return pair.depth
+        box_id, half, cylinder_id, radius = kind
+        return box_in_cylinder_depth(query.GetPoseInWorld(box_id), half,
+                                     query.GetPoseInWorld(cylinder_id), radius)
 
     def log(self, context) -> list[dict]:
         """The rows logged so far."""
@@ -126,9 +185,12 @@ class ProbeLogger(LeafSystem):
         # (0.05 ms each), so each row holds the worst of its whole probe.
         log = context.get_abstract_state(self._log_index).get_value()
         depth = log.running_penetration
-        for pair in self._query.Eval(context).ComputePointPairPenetration():
+        query = self._query.Eval(context)
+        for pair in query.ComputePointPairPenetration():
             if pair.depth > depth:
-                depth = pair.depth
+                # A new deepest: a robot box against the cylinder is measured
+                # exactly (`box_in_cylinder_depth`); other pairs as reported.
+                depth = max(depth, self._pair_depth(query, pair))
         untracked = max(log.running_untracked,
                         int(round(self._untracked.Eval(context)[0])))
         done = int(round(self._probes_done.Eval(context)[0]))

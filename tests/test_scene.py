@@ -134,3 +134,61 @@ def test_missing_model_is_a_clear_error():
     with pytest.raises(ValueError) as info:
         add_scene(DiagramBuilder(), scenario)
     assert "/nonexistent/robot.sdf" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_box_in_cylinder_depth_is_exact_on_the_side():
+    """A box whose near face sits d inside a cylinder's side reaches d in, whatever it is
+    turned about its face normal; a box turned 45 degrees presenting an edge reaches in by
+    the radius less that edge's distance from the axis (worked out by hand); a box outside
+    reaches 0."""
+    from pydrake.math import RollPitchYaw
+
+    from drake_wbgrasp.logger import box_in_cylinder_depth
+
+    radius, half = 0.04, np.array([0.01, 0.02, 0.005])
+    X_WC = RigidTransform(RollPitchYaw(0.3, -0.2, 0.1), [0.1, -0.2, 0.3])
+    axis, across = X_WC.rotation().col(2), X_WC.rotation().col(0)
+    # The box's local z along the radial direction `across`, x along the axis.
+    R_WB = RotationMatrix(np.column_stack([axis, np.cross(across, axis), across]))
+    for d in (0.0005, 0.002, 0.01):
+        for spin in (0.0, 0.7):
+            R = RotationMatrix(np.column_stack([axis, np.cross(across, axis), across])
+                               ).multiply(RotationMatrix.MakeZRotation(spin))
+            centre = X_WC.translation() + (radius - d + half[2]) * across + 0.03 * axis
+            depth = box_in_cylinder_depth(RigidTransform(R, centre), half, X_WC, radius)
+            assert depth == pytest.approx(d, abs=1e-12)
+    # Turned 45 degrees about the axis: the cross-section's nearest corner is
+    # (hy + hz)/sqrt2 in from the centre radially and (hy - hz)/sqrt2 to the side.
+    R45 = R_WB.multiply(RotationMatrix.MakeXRotation(np.pi / 4))
+    c = 0.041
+    edge = np.hypot(c - (half[1] + half[2]) / np.sqrt(2), (half[1] - half[2]) / np.sqrt(2))
+    depth = box_in_cylinder_depth(RigidTransform(R45, X_WC.translation() + c * across),
+                                  half, X_WC, radius)
+    assert depth == pytest.approx(radius - edge, abs=1e-12)
+    outside = X_WC.translation() + (radius + 0.001 + half[2]) * across
+    assert box_in_cylinder_depth(RigidTransform(R_WB, outside), half, X_WC, radius) == 0.0
+
+
+def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(closed_hand):
+    """On every box-cylinder contact of the closed hand the exact depth and the scene graph's
+    point-pair depth agree to 0.1 mm (they part only where FCL's estimate jumps), and the
+    logger's per-pair depth is the exact one."""
+    from drake_wbgrasp.logger import ProbeLogger, box_in_cylinder_depth
+    from drake_wbgrasp.opposition import default_opposition_spaces
+
+    scene, context = closed_hand["scene"], closed_hand["context"]
+    query = scene.scene_graph.get_query_output_port().Eval(
+        scene.scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    logger = ProbeLogger(spaces=default_opposition_spaces(), period=0.01)
+    pairs = query.ComputePointPairPenetration()
+    assert len(pairs) >= 3
+    for pair in pairs:
+        box = pair.id_A if "cylinder" not in inspector.GetName(pair.id_A) else pair.id_B
+        cylinder = pair.id_B if box == pair.id_A else pair.id_A
+        shape = inspector.GetShape(box)
+        half = 0.5 * np.array([shape.width(), shape.depth(), shape.height()])
+        exact = box_in_cylinder_depth(query.GetPoseInWorld(box), half,
+                                      query.GetPoseInWorld(cylinder), RADIUS)
+        assert exact == pytest.approx(pair.depth, abs=1e-4), inspector.GetName(box)
+        assert logger._pair_depth(query, pair) == exact
