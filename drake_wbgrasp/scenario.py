@@ -262,8 +262,10 @@ class Scenario:
             in proximal-to-distal order (the paper's palmar and
             thumb-fingers by default).
         experiment: trials, probes and the switch probe.
-        max_penetration: a trial whose sensed penetration exceeds this fails,
-            m.
+        max_penetration: a trial whose penetration exceeds this fails, m
+            (the logger's watch: how deep the robot's geometry reaches into
+            the object, exactly for its boxes against the cylinder, see
+            `logger.box_in_cylinder_depth`).
         metric_regions: the tactile regions whose contacts make the
             "all contacts" net force and moment the paper plots: by default
             the contacts of the paper's Fig. 2 (the two palm pads, the thumb
