@@ -177,9 +177,9 @@ class GraspController(LeafSystem):
                                             np.clip(initial_command, self._lower, self._upper))
         levers = self._corner_levers.max(axis=(1, 2))
         self._levers = levers
-        self._corners = np.array(hand.region_corners, dtype=float)  # (R, 8, 3)
+        corners = np.array(hand.region_corners, dtype=float)  # (R, 8, 3)
         self._corners_h = np.concatenate(  # homogeneous, (R, 8, 4)
-            [self._corners, np.ones((*self._corners.shape[:2], 1))], axis=2)
+            [corners, np.ones((*corners.shape[:2], 1))], axis=2)
         # Every rate the controller generates also stays within the model's
         # velocity limits (the plant does not enforce them).
         vmax = kinematics.velocity_limit
@@ -294,7 +294,7 @@ class GraspController(LeafSystem):
         # In front of plane c: -(n_c . (x - p_c)) (n_c points into the object).
         ahead = -((corners[:, None, :] - probe.positions[None, :, :]) * probe.normals[None, :, :]
                   ).sum(axis=2)
-        clearance = ahead.max(axis=1).reshape(self._corners.shape[:2])  # (R, 8)
+        clearance = ahead.max(axis=1).reshape(self._corners_h.shape[:2])  # (R, 8)
         travel = np.maximum(clearance - config.finger_return_clearance, 0.0) / 2.0
         # Per joint, the rate at which its fastest-closing corner relative
         # to its clearance moves that far in a tick (corner levers taken at

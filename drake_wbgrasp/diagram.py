@@ -27,6 +27,7 @@ from drake_wbgrasp.scene import (
     TACTILE_REGIONS,
     Scene,
     add_scene,
+    box_vertices,
 )
 from drake_wbgrasp.sequencer import OppositionSpaceSequencer
 from drake_wbgrasp.tactile import TactileSensor
@@ -69,13 +70,11 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
         half = inspector.GetShape(geometry).size()[2] / 2
         pad_points.append(X_BG.multiply(np.array([0.0, 0.0, half])))
     corners = []
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
     for region in TACTILE_REGIONS:
         geometry = scene.region_geometry[region]
-        X_BG = inspector.GetPoseInFrame(geometry)
         shape = inspector.GetShape(geometry)
         half = np.asarray(shape.size()) / 2 if hasattr(shape, "size") else np.zeros(3)
-        corners.append(np.array([X_BG.multiply(sign * half) for sign in signs]))
+        corners.append(inspector.GetPoseInFrame(geometry).multiply(box_vertices(half).T).T)
     mask = np.zeros((len(names), len(TACTILE_REGIONS)), dtype=bool)
     for j, joint in enumerate(kinematics.actuated_joints):
         affected = {int(b) for b in plant.GetBodiesKinematicallyAffectedBy(

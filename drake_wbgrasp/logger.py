@@ -17,6 +17,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_wbgrasp import grasp_math
 from drake_wbgrasp.opposition import OppositionSpace, space_wrench
 from drake_wbgrasp.probe import ProbeSnapshot
+from drake_wbgrasp.scene import box_vertices
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,8 +41,6 @@ class ProbeLog:
 
 
 #: The 28 vertex pairs of a box (every edge, face diagonal and body diagonal).
-_BOX_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
-                      dtype=float)
 _VERTEX_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
 
 
@@ -64,7 +63,7 @@ def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float) -
     which for box-cylinder pairs (FCL's GJK/EPA) can jump: 3.06 mm reported
     where the box reaches 1.03 mm in, in a step where the box hardly moved.
     """
-    vertices = X_WB.multiply((_BOX_SIGNS * half_extents).T).T - X_WC.translation()
+    vertices = X_WB.multiply(box_vertices(half_extents).T).T - X_WC.translation()
     axis = X_WC.rotation().col(2)
     radial = vertices - np.outer(vertices @ axis, axis)  # (8, 3), perpendicular to the axis
     a, b = radial[_VERTEX_PAIRS[:, 0]], radial[_VERTEX_PAIRS[:, 1]]
@@ -167,7 +166,7 @@ class ProbeLogger(LeafSystem):
             kind = ()
             if len(boxes) == 1 and len(cylinders) == 1:
                 box, cylinder = shapes[boxes[0]], shapes[cylinders[0]]
-                kind = (boxes[0], 0.5 * np.array([box.width(), box.depth(), box.height()]),
+                kind = (boxes[0], 0.5 * np.asarray(box.size()),
                         cylinders[0], cylinder.radius())
             self._pair_kind[key] = kind
         if not kind:

@@ -165,7 +165,7 @@ def closing_step(qa_command: np.ndarray, stopped: np.ndarray, direction: np.ndar
                  limit: np.ndarray, rate, dt: float,
                  proximal: np.ndarray | None = None, *,
                  return_goal: np.ndarray | None = None,
-                 return_rate: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                 return_rate=0.0) -> tuple[np.ndarray, np.ndarray]:
     """One step of the closing law [ours].
 
     Every joint with a closing direction advances at `rate` toward `limit`
@@ -176,7 +176,8 @@ def closing_step(qa_command: np.ndarray, stopped: np.ndarray, direction: np.ndar
     order, section 4.3, inside one finger). A joint stops for good when it
     reaches its limit.
 
-    `rate` is per joint (rad/s; an array, or one number for all).
+    `rate` and `return_rate` are per joint (rad/s; an array, or one number
+    for all).
 
     Re-acquisition [ours]: with `return_goal` given, a joint short of its
     goal (back through its lift's opening, less a slow zone: see
@@ -233,9 +234,10 @@ def ramped_return_rate(qa_command: np.ndarray, return_goal: np.ndarray, base_rat
 
 
 def return_step(qa_command: np.ndarray, direction: np.ndarray, return_goal: np.ndarray,
-                return_rate: float, dt: float, blocked: np.ndarray) -> np.ndarray:
+                return_rate, dt: float, blocked: np.ndarray) -> np.ndarray:
     """One step of the fast return [ours]: every closing joint that is not
-    blocked and is short of `return_goal` moves toward it at `return_rate`,
+    blocked and is short of `return_goal` moves toward it at `return_rate`
+    (rad/s, per joint or one for all),
     never past it; the others keep their command."""
     returning = (direction != 0) & ~blocked & (direction * (return_goal - qa_command) > 0)
     remaining = np.abs(return_goal - qa_command)

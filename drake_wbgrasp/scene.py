@@ -62,6 +62,16 @@ ARM_JOINTS: tuple[str, ...] = (
 )
 
 
+#: The signs of a box's 8 vertices about its centre (x slowest, z fastest).
+BOX_VERTEX_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
+                            dtype=float)
+
+
+def box_vertices(half_extents) -> np.ndarray:
+    """(8, 3) the vertices of a box with these half extents, in its frame."""
+    return BOX_VERTEX_SIGNS * np.asarray(half_extents, dtype=float)
+
+
 def models_dir() -> Path:
     """The folder holding package.xml: installed package first, then source."""
     here = Path(__file__).resolve().parent

@@ -22,8 +22,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 class _Summary:
     """One pass over the contact results: per region the number of contact
     surfaces and the force magnitude (N), (region, sign, index into the
-    contact results) of each surface on a region, and the count of contacts on non-tactile robot
-    geometry."""
+    contact results) of each surface on a region, and the count of
+    contacts on non-tactile robot geometry."""
 
     surfaces: np.ndarray
     force: np.ndarray
@@ -98,12 +98,13 @@ class TactileSensor(LeafSystem):
             surface = info.contact_surface()
             # Drake's face normals point out of geometry N into M: sign +1
             # when the region is N (robot into object), -1 when it is M.
-            index = tracked.get(surface.id_N())
+            id_n = surface.id_N()
+            index = tracked.get(id_n)
             if index is None:
                 id_m = surface.id_M()
                 index = tracked.get(id_m)
                 if index is None:
-                    if id_m in robot or surface.id_N() in robot:
+                    if id_m in robot or id_n in robot:
                         untracked += 1
                     continue
                 sign = -1.0
