@@ -52,8 +52,12 @@ STALL_TIME = 0.05
 # to bring the second pad down before the fingers close anyway, s.
 PALM_SETTLE_TIME = 0.15
 # [ours] A hand joint whose guard trips holds this far past where it is, so
-# that its phalanx keeps a light touch (about 1 N at 4 N*m/rad gains), rad.
-FINGER_PRESS = 0.02
+# that its phalanx keeps a light touch (0.04 N*m at 4 N*m/rad gains: about
+# 0.4 N at a 9 cm fingertip lever), rad. 0.02 pressed an index fingertip's
+# box corner 2.86 mm in with the 10 ms plant step (2.38 mm at worst with
+# 0.01 on the same 24 trials x 40 probes): the guard sees a touch when the
+# corner is already up to a step's travel in, and the press adds to that.
+FINGER_PRESS = 0.005
 # [ours] A displacement that runs into the object (any region
 # pressing harder than this, N) ends at once, with the arm's command taken
 # back to where the arm is: the motion is a guarded move too.
@@ -166,6 +170,14 @@ class GraspController(LeafSystem):
         self._lower = kinematics.lower + config.joint_limit_margin
         self._upper = kinematics.upper - config.joint_limit_margin
         self._closed = np.where(hand.closing_direction > 0, self._upper, self._lower)
+        # The lift opens the hand joints to finger_open_margin inside their
+        # open limits (see the scenario's note on SAP's limit constraints).
+        open_margin = max(config.joint_limit_margin, config.finger_open_margin)
+        direction = hand.closing_direction
+        self._open_lower = np.minimum(
+            np.where(direction > 0, kinematics.lower + open_margin, self._lower), self._upper)
+        self._open_upper = np.maximum(
+            np.where(direction < 0, kinematics.upper - open_margin, self._upper), self._open_lower)
         self._proximal = proximal_joints(hand.joint_region_mask, hand.closing_direction)
         # [ours] Each hand joint closes at finger_speed, or slower where that
         # would move a tactile corner faster than finger_tip_speed: the guard
@@ -188,7 +200,8 @@ class GraspController(LeafSystem):
                                    config.finger_tip_speed / np.maximum(levers, 1e-9)),
             config.finger_speed))
         # The fast return, through space the hand has just opened through,
-        # is held to finger_return_tip_speed the same way.
+        # is held to finger_return_tip_speed the same way (per joint alone;
+        # `_return_rates` shares it among joints returning together).
         self._return_rate = np.minimum(vmax, np.where(
             levers > 0, np.minimum(config.finger_return_speed,
                                    config.finger_return_tip_speed / np.maximum(levers, 1e-9)),
@@ -260,7 +273,8 @@ class GraspController(LeafSystem):
         else:
             output.SetFromVector(s.desired)
 
-    def _return_rates(self, s: ControllerState, qa: np.ndarray) -> np.ndarray:
+    def _return_rates(self, s: ControllerState, qa: np.ndarray,
+                      measured: np.ndarray) -> np.ndarray:
         """Per joint, the fast return's rate this tick, rad/s [ours].
 
         The base rate holds no corner above finger_return_tip_speed; above
@@ -269,25 +283,41 @@ class GraspController(LeafSystem):
         tangent plane of every contact the hand sensed at the last probe
         (position and normal as sensed), and a corner in front of one of
         those planes by a distance d is at least d from the object. A joint
-        then moves its corners by at most (d - finger_return_clearance) / 2
-        a tick, so that a touch the guard sees a tick late has not pressed
-        in; its rate also tapers to the base rate over the return's last
-        ticks (finger_return_ramp_time) and stays within finger_return_speed
+        may then carry its corners at most d - finger_return_clearance past
+        where they are measured: its command's lead over the measured joint
+        (the PD follows about a tick behind: at 12 rad/s 0.12 rad, 17 mm at a
+        ring fingertip) plus this tick's step, so that a touch the guard
+        sees a tick late has not pressed in, and a fast joint slows down
+        before its lead runs out, not after; its rate also tapers to the
+        base rate over the return's last ticks (finger_return_ramp_time)
+        and stays within finger_return_speed
         and the model's velocity limit. Where no plane clears a corner by
         more than the margin, the joint returns at the base rate (faster
         than the clearance allows: the slow zone and the guard are what
         protect that part, as before). Needs the scratch context at the
-        measured configuration.
+        measured configuration `measured` (actuated positions, rad).
         """
         config = self._config
-        base = np.broadcast_to(self._return_rate, qa.shape)
         direction = self._hand.closing_direction
         returning = (direction != 0) & (direction * (s.return_goal - qa) > 0)
+        # [ours] A corner that k joints move while they return together (an
+        # index fingertip: the base and the middle joint; a ring fingertip:
+        # the ring joint and the palm cup) gets 1/k of its speed and of its
+        # reach from each, so that together they hold it to
+        # finger_return_tip_speed and to its reach (each at the full speed
+        # took an index fingertip 3.9 mm in: 8 mm in one 10 ms step).
+        levers = self._corner_levers
+        moving = returning[:, None, None] & (levers > 0)
+        shared = levers * np.maximum(moving.sum(axis=0), 1)[None]  # (J, R, 8)
+        longest = shared.max(axis=(1, 2))
+        base = np.where(longest > 0, np.minimum(
+            self._return_max_rate,
+            config.finger_return_tip_speed / np.maximum(longest, 1e-9)), self._return_rate)
         if config.finger_return_ramp_time <= 0.0 or s.last_probe is None \
                 or len(s.last_probe.positions) == 0 or not returning.any():
             return base
         self._sync_kinematics()
-        ramped = ramped_return_rate(qa, s.return_goal, self._return_rate,
+        ramped = ramped_return_rate(qa, s.return_goal, base,
                                     self._return_max_rate, config.finger_return_ramp_time)
         corners = self._corners_world().reshape(-1, 3)  # measured configuration
         probe = s.last_probe
@@ -295,14 +325,15 @@ class GraspController(LeafSystem):
         ahead = -((corners[:, None, :] - probe.positions[None, :, :]) * probe.normals[None, :, :]
                   ).sum(axis=2)
         clearance = ahead.max(axis=1).reshape(self._corners_h.shape[:2])  # (R, 8)
-        travel = np.maximum(clearance - config.finger_return_clearance, 0.0) / 2.0
-        # Per joint, the rate at which its fastest-closing corner relative
-        # to its clearance moves that far in a tick (corner levers taken at
-        # the open preshape).
-        allowed = np.divide(np.broadcast_to(travel, self._corner_levers.shape),
-                            config.period * self._corner_levers,
-                            out=np.full(self._corner_levers.shape, np.inf),
-                            where=self._corner_levers > 0).min(axis=(1, 2))
+        reach = np.maximum(clearance - config.finger_return_clearance, 0.0)
+        # Per joint, the angle that carries its fastest-closing corner
+        # relative to its share of the reach that far (corner levers taken at
+        # the open preshape, where a finger is straight and they are
+        # longest), less the command's lead, over a tick.
+        angle = np.divide(np.broadcast_to(reach, shared.shape), shared,
+                          out=np.full(shared.shape, np.inf), where=shared > 0).min(axis=(1, 2))
+        lead = np.maximum(direction * (qa - measured), 0.0)
+        allowed = np.maximum(angle - lead, 0.0) / config.period
         return np.maximum(base, np.minimum(ramped, allowed))
 
     def _sync_kinematics(self) -> None:
@@ -420,7 +451,8 @@ class GraspController(LeafSystem):
             # the contact.
             speed = config.palm_return_speed
         if done:
-            # One last step that presses the palm in by PALM_PRESS.
+            # One last step that presses the palm in by PALM_PRESS (not when
+            # a region already presses harder than the guard force).
             speed = PALM_PRESS / config.period
         points, velocities = [], []
         for k in range(len(hand.palm_pads)):
@@ -448,7 +480,7 @@ class GraspController(LeafSystem):
             # (return_step leaves the arm's joints alone: they do not close.)
             blocked = joints_blocked(touching, hand.joint_region_mask)
             qa = return_step(qa, hand.closing_direction, s.return_goal,
-                             self._return_rates(s, qa), config.period, blocked)
+                             self._return_rates(s, qa, measured), config.period, blocked)
         if done:
             return self._enter(s, Mode.CLOSE_FINGERS, t, first_palm_touch=-1.0,
                                qa_command=qa, stopped=np.zeros_like(s.stopped))
@@ -467,7 +499,7 @@ class GraspController(LeafSystem):
                                    self._closed, self._closing_rate, config.period,
                                    self._proximal, return_goal=s.return_goal,
                                    return_rate=None if s.return_goal is None else
-                                   self._return_rates(s, qa_start))
+                                   self._return_rates(s, qa_start, measured))
         closing = hand.closing_direction != 0
         if stopped[closing].all() or t - s.phase_start >= config.max_phase_time:
             return self._sense(context, s.evolve(qa_command=qa), t, touching)
@@ -530,7 +562,7 @@ class GraspController(LeafSystem):
         lift_goal = np.where(
             hand.closing_direction != 0,
             np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
-                    self._lower, self._upper),
+                    self._open_lower, self._open_upper),
             s.qa_command)
         return self._enter(
             s, mode, t, probes_done=probes_done, last_probe=snapshot, lift_goal=lift_goal,
@@ -569,13 +601,32 @@ class GraspController(LeafSystem):
 
     def _open_hand(self, s: ControllerState, qa: np.ndarray) -> tuple[np.ndarray, bool]:
         """One tick of the hand's opening toward the lift goal set at
-        sensing, at finger_open_speed (opening cannot hit the object).
+        sensing, at finger_open_speed tapering to the closing rate near the
+        goal (opening cannot hit the object).
 
         Returns:
             (qa with the closing joints stepped, whether they are there).
         """
         opening = self._hand.closing_direction != 0
-        max_step = self._open_rate * self._config.period
+        config = self._config
+        # [ours] The opening starts at the closing rate and rises by the
+        # angle opened so far over finger_open_ramp_time, up to
+        # finger_open_speed, and tapers back to the closing rate by the angle
+        # still to open over the same time. SAP adds a joint's limit
+        # constraint only when the step's start state is near the limit, so
+        # a joint that meets it fast passes it by about its speed times one
+        # 10 ms step: opening every joint at full rate in one tick released
+        # all the contacts in one step, and the jolt took the palm cup
+        # 0.021 rad past its open limit; arriving at its (open-limit) goal
+        # at 12 rad/s took it 0.022 rad past.
+        rate = self._open_rate
+        if config.finger_open_ramp_time > 0.0:
+            opened = np.abs(s.qa_command - (s.lift_goal + s.lift_opening))
+            rate = np.minimum(
+                ramped_return_rate(s.qa_command, s.lift_goal, self._closing_rate,
+                                   self._open_rate, config.finger_open_ramp_time),
+                self._closing_rate + opened / config.finger_open_ramp_time)
+        max_step = rate * config.period
         step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
         qa = qa.copy()
         qa[opening] = s.qa_command[opening] + step[opening]

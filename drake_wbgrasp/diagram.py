@@ -190,9 +190,12 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
     builder.Connect(sequencer.GetOutputPort("active_space"),
                     controller.GetInputPort("active_space"))
 
+    robot_limits = tuple(plant.GetPositionsFromArray(scene.robot, limits) for limits in
+                         (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
     logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
         spaces=scenario.opposition_spaces, period=config.period,
-        metric_regions=scenario.metric_regions))
+        metric_regions=scenario.metric_regions, position_limits=robot_limits))
+    builder.Connect(plant.get_state_output_port(scene.robot), logger.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
     builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))
     builder.Connect(scene.scene_graph.get_query_output_port(),

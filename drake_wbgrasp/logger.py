@@ -30,11 +30,15 @@ class ProbeLog:
             last row, m.
         running_untracked: most contacts on non-tactile robot geometry seen
             at once since the last row.
+        min_limit_margin: the least distance of any robot joint inside its
+            position limits seen so far in the trial (negative: past a
+            limit), rad or m; inf when the logger does not watch limits.
     """
 
     rows: tuple = ()
     running_penetration: float = 0.0
     running_untracked: int = 0
+    min_limit_margin: float = float("inf")
 
     def __deepcopy__(self, memo):
         return self
@@ -133,13 +137,16 @@ class ProbeLogger(LeafSystem):
         query_object: the scene graph's QueryObject (for penetration depth).
         untracked_contacts: the tactile sensor's count of contacts on
             non-tactile robot geometry.
+        robot_state: the robot's positions and velocities (only with
+            `position_limits`: then every update also watches how far inside
+            its limits each joint is).
 
     State:
         one abstract `ProbeLog`.
     """
 
     def __init__(self, *, spaces: list[OppositionSpace], period: float,
-                 metric_regions=None):
+                 metric_regions=None, position_limits=None):
         super().__init__()
         self._spaces = list(spaces)
         self._metric_regions = None if metric_regions is None else frozenset(metric_regions)
@@ -151,6 +158,11 @@ class ProbeLogger(LeafSystem):
         self._query = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject()))
         self._untracked = self.DeclareVectorInputPort("untracked_contacts", 1)
+        self._limits = None
+        if position_limits is not None:
+            lower, upper = (np.asarray(v, dtype=float) for v in position_limits)
+            self._limits = (lower, upper)
+            self._robot_state = self.DeclareVectorInputPort("robot_state", 2 * len(lower))
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
         self._pair_kind: dict = {}  # (id_A, id_B) -> () or (box id, half extents, cylinder id, r)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
@@ -179,6 +191,10 @@ class ProbeLogger(LeafSystem):
         """The rows logged so far."""
         return list(context.get_abstract_state(self._log_index).get_value().rows)
 
+    def min_limit_margin(self, context) -> float:
+        """The least joint-limit margin seen so far (see `ProbeLog`)."""
+        return context.get_abstract_state(self._log_index).get_value().min_limit_margin
+
     def _update(self, context, state) -> None:
         # Penetration and untracked contacts are watched at every update
         # (0.05 ms each), so each row holds the worst of its whole probe.
@@ -192,15 +208,24 @@ class ProbeLogger(LeafSystem):
                 depth = max(depth, self._pair_depth(query, pair))
         untracked = max(log.running_untracked,
                         int(round(self._untracked.Eval(context)[0])))
+        margin = log.min_limit_margin
+        if self._limits is not None:
+            # Joint limits are watched at every update too: SAP's limit
+            # constraints are compliant, and a jolted light joint can pass
+            # its limit for a step or two (sampling between chunks missed it).
+            lower, upper = self._limits
+            q = self._robot_state.Eval(context)[:len(lower)]
+            margin = min(margin, float(np.min(np.minimum(q - lower, upper - q))))
         done = int(round(self._probes_done.Eval(context)[0]))
         if done > len(log.rows):
             snapshot = self._last_probe.Eval(context)
             row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked,
                             self._metric_regions)
-            log = ProbeLog(rows=(*log.rows, row))
-        elif depth > log.running_penetration or untracked > log.running_untracked:
+            log = ProbeLog(rows=(*log.rows, row), min_limit_margin=margin)
+        elif depth > log.running_penetration or untracked > log.running_untracked \
+                or margin < log.min_limit_margin:
             log = ProbeLog(rows=log.rows, running_penetration=depth,
-                           running_untracked=untracked)
+                           running_untracked=untracked, min_limit_margin=margin)
         else:
             return  # nothing new: the state keeps its value
         state.get_mutable_abstract_state(self._log_index).set_value(log)

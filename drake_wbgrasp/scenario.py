@@ -22,15 +22,25 @@ def _default_plant_config() -> MultibodyPlantConfig:
     # coupler constraints; near-rigid threshold 0 keeps penetration low (here
     # it costs about 13 % of the wall time against Drake's default 1, which
     # pushed a trial past the penetration bound on 12 trials of 16 probes).
-    # 5 ms: two plant steps per controller tick (a step that does not divide
-    # the 10 ms period adds simulator events), and with the closing joints
-    # held to finger_tip_speed a tactile corner moves at most 0.75 mm a step.
-    # Measured on proximal-distal trials 0 and 5 (20 probes), 5 ms against
-    # 2.5 ms: per-probe net force within 0.12 and 0.60 N at worst (medians
-    # 0.01 and 0.03 N), net moment within 0.012 and 0.056 N*m (medians 0.001,
-    # 0.002), penetration 0.96 vs 0.89 and 1.24 vs 1.21 mm, 0.63x the wall.
+    # 10 ms: one plant step per controller tick (a step that does not divide
+    # the 10 ms period adds simulator events). A contact enters SAP only
+    # from a step's start state, so a corner can move into the object by
+    # its speed times one step before anything resists it: with closing
+    # joints held to finger_tip_speed that is 1.5 mm, with the fast return's
+    # base rate (finger_return_tip_speed) 4.5 mm. Measured on trials 0-7
+    # of all three experiments (40 probes, seed 0): 10 ms with this
+    # controller against 5 ms with the previous one (0.6 m/s return, no
+    # opening ramp, 0.02 rad press) 0.75x the wall (66.9 against 89.5 s on
+    # two workers), summed sim 561 against 496 s, worst penetration 2.39
+    # against 2.19 mm, mean curves within the trial-to-trial spread. 10 ms
+    # with the previous controller failed 2 of 24 trials: a ring fingertip
+    # 3.22 mm in after a 6 mm step of the return, and the palm cup 0.025 rad
+    # past its open limit when the lift opened every joint at once (see
+    # finger_open_ramp_time). Earlier, 5 ms against 2.5 ms (proximal-distal
+    # trials 0 and 5, 20 probes): per-probe net force within 0.12 and
+    # 0.60 N at worst, penetration 0.96 vs 0.89 and 1.24 vs 1.21 mm.
     return MultibodyPlantConfig(
-        time_step=0.005,
+        time_step=0.010,
         discrete_contact_approximation="sap",
         contact_model="hydroelastic_with_fallback",
         sap_near_rigid_threshold=0.0,
@@ -142,6 +152,11 @@ class ControllerConfig:
             rad/s.
         finger_open_speed: the hand joints' opening rate during the lift,
             rad/s.
+        finger_open_margin: the lift's opening stops this far inside each
+            hand joint's open limit (and at least joint_limit_margin), rad.
+        finger_open_ramp_time: the opening's rate tapers to the closing
+            rate by the angle still to open over this time, s (0: no taper;
+            the joints then reach their open goal at finger_open_speed).
         lift_tolerance: the lift ends when the palm is within this distance
             of its lifted pose and the hand is open (or, before a
             displacement that moves only the arm, nothing touches: the hand
@@ -206,7 +221,9 @@ class ControllerConfig:
     # displacement's joint motion and the guard's 0.02 rad press). The
     # 6 mm covers the contact's sinking (1-2 mm) and a tick of slow travel;
     # on 24 trials x 40 probes 4 mm let one trial reach 3.05 mm. The return
-    # runs at the rate that holds every corner to 0.6 m/s (6 mm a tick), or
+    # runs at the rate that holds every corner to 0.45 m/s (4.5 mm a tick
+    # and a plant step; 0.6 m/s, 6 mm, took a ring fingertip 3.22 mm in
+    # with the 10 ms step), or
     # faster, up to 12 rad/s, where the tangent planes of the contacts
     # sensed at the last probe clear the corners (the object taken convex:
     # a corner moves at most half its clearance beyond 4 mm a tick), and it
@@ -218,7 +235,7 @@ class ControllerConfig:
     palm_return_speed: float = 0.06
     palm_slow_zone: float = 0.003
     finger_return_speed: float = 12.0
-    finger_return_tip_speed: float = 0.6
+    finger_return_tip_speed: float = 0.3
     finger_slow_zone: float = 0.006
     finger_return_ramp_time: float = 0.03
     finger_return_clearance: float = 0.004
@@ -227,6 +244,16 @@ class ControllerConfig:
     # object, so at the model's velocity limit, faster than it closes).
     lift_tolerance: float = 0.002
     finger_open_speed: float = 12.0
+    # [ours] SAP adds a joint's limit constraint only when the step's start
+    # state is near the limit, so a light joint resting at a command next to
+    # its limit that is jolted passes the limit within one 10 ms step: the
+    # palm cup, opened to 0.01 rad from its open limit, was swung 0.032 rad
+    # past it when the palm's ulnar pad met the object at 23 N in one step of
+    # a palmar displacement (0.024 rad in another trial). Opened to 0.05 rad
+    # from the limit both stay inside. (0.05 on every limit, both sides and
+    # the arm's, pressed a palm pad 2.9 mm in on another trial.)
+    finger_open_margin: float = 0.05
+    finger_open_ramp_time: float = 0.015
 
 
 @dataclass(kw_only=True)
@@ -303,6 +330,7 @@ def _check_non_negative(path: str, value) -> None:
 #: Controller fields for which 0 is meaningful (no margin, no ramp, no fast
 #: return); every other controller field must be positive.
 _CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
+                            "finger_open_ramp_time", "finger_open_margin",
                             "finger_return_clearance")
 
 

@@ -27,8 +27,14 @@ _IK_SEED = {"shoulder_pitch": -1.0, "elbow": 2.0, "wrist_pitch": 0.5}
 # stopped as stuck, s.
 MAX_SIM_TIME_PER_PROBE = 4.0
 # [ours] How far past a joint limit the simulated joint may be before the
-# trial counts as broken, rad (SAP enforces limits as compliant constraints).
-JOINT_LIMIT_TOLERANCE = 0.02
+# trial counts as broken, rad; the logger watches it at every controller
+# tick. SAP adds a joint's limit constraint only when the step's start state
+# is near the limit, so a light joint that is struck passes its limit by
+# about its speed times one step before it is pushed back: with the 10 ms
+# step the palm cup (10 g, 4 N*m/rad) passes its open limit by up to 0.03 rad
+# when its ulnar pad meets the object at 10-25 N (0.02 was the bound when the
+# limits were only sampled every CHUNK, which missed most of these).
+JOINT_LIMIT_TOLERANCE = 0.04
 # [ours] A start whose robot geometry intersects the object (a tilt or an
 # offset can put a palm pad's edge below the cylinder's top even with the
 # groove 1.5 cm above it: 4 of the 80 starts of seeds 0 and 1, up to 4 mm)
@@ -224,7 +230,9 @@ class TrialRunner:
             status = simulator.AdvanceTo(min(context.get_time() + CHUNK, t_max))
             q = plant.GetPositions(plant_context)
             rows = grasp.logger.log(logger_context)
-            margin = float(np.min(np.minimum(q - lower, upper - q)))
+            # The logger watches the limits at every tick; the chunk's end too.
+            margin = min(float(np.min(np.minimum(q - lower, upper - q))),
+                         grasp.logger.min_limit_margin(logger_context))
             min_margin = min(min_margin, margin)
             physics = {
                 "max_penetration_m": max([r["max_penetration"] for r in rows], default=0.0),

@@ -303,11 +303,13 @@ def test_return_plan_follows_the_hands_own_motion(dut):
 
 
 def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
-    """Without sensed contacts the return runs at its base rate; with a sensed plane far in
-    front of every corner, at the ramp's rate (12 rad/s far from the goal); with a plane
-    level with the highest corner, at the base rate again; in between, every corner moves in
-    a tick at most half its clearance beyond the margin (corner levers from forward
-    kinematics), and no rate exceeds the model's velocity limit."""
+    """Without sensed contacts the return runs at its base rate, shared among the joints
+    that move each corner (together they hold it to finger_return_tip_speed); with a sensed
+    plane far in front of every corner, at the ramp's rate (12 rad/s far from the goal);
+    with a plane level with the highest corner, at the base rate again; in between, every
+    corner's share of its reach (clearance beyond the margin) covers the command's lead over
+    the measured joint plus the tick's step (corner levers from forward kinematics), a lead
+    takes the step down by as much, and no rate exceeds the model's velocity limit."""
     from drake_wbgrasp.probe import ControllerState, Mode, ProbeSnapshot
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
@@ -317,8 +319,20 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
     goal = np.where(closing, controller._closed, lift_goal)  # far: the ramp is at its top
     corners = _world_corners(kin, hand, scratch, lift_goal).reshape(-1, 3)
     down = np.array([0.0, 0.0, -1.0])  # normal into the object: below the hand
+    levers = controller._corner_levers  # (J, R, 8)
+    # Every closing joint returns here (its goal is the closed limit), so a corner's
+    # share is 1 / (the number of closing joints that move it).
+    shared = levers * np.maximum((levers[closing] > 0).sum(axis=0), 1)[None]
+    longest = shared.max(axis=(1, 2))
+    base = np.where(longest > 0, np.minimum(controller._return_max_rate,
+                                            config.finger_return_tip_speed
+                                            / np.maximum(longest, 1e-9)),
+                    controller._return_rate)
+    # The shared corners (index tip: base and middle joints) slow the base rate down.
+    index = kin.joint_names.index("index_proximal_joint")
+    assert base[index] < controller._return_rate[index]
 
-    def rates(plane_height):
+    def rates(plane_height, measured=lift_goal):
         probe = ProbeSnapshot(probe=1, time=0.0, space_index=0, regions=("palm_thumb_base",),
                               positions=np.array([[0.0, 0.0, plane_height]]),
                               normals=down[None, :], forces=np.ones(1),
@@ -326,12 +340,11 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
         s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
                             return_goal=goal, last_probe=probe)
         controller._q_pending = kin.full_positions(lift_goal)
-        return controller._return_rates(s, lift_goal)
+        return controller._return_rates(s, lift_goal, measured)
 
-    base = controller._return_rate
     s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
                         return_goal=goal)
-    np.testing.assert_allclose(controller._return_rates(s, lift_goal), base)
+    np.testing.assert_allclose(controller._return_rates(s, lift_goal, lift_goal), base)
     low = corners[:, 2].min()
     np.testing.assert_allclose(rates(low - 10.0)[closing],
                                controller._return_max_rate[closing])
@@ -339,10 +352,72 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
     height = low - 0.02
     mid = rates(height)
     clearance = (corners[:, 2] - height).reshape(len(hand.region_names), -1)
-    travel = np.maximum(clearance - config.finger_return_clearance, 0.0) / 2
+    reach = np.maximum(clearance - config.finger_return_clearance, 0.0)
     faster = np.flatnonzero(closing & (mid > base + 1e-9))
     assert len(faster) > 0
     for j in faster:
-        moved = mid[j] * config.period * controller._corner_levers[j]
-        assert np.all(moved <= travel + 1e-12)
+        moved = mid[j] * config.period * shared[j]
+        assert np.all(moved <= reach + 1e-12)
     assert np.all(mid <= kin.velocity_limit + 1e-12)
+    # The command 0.02 rad ahead of the measured joint (the PD's lag): the step shrinks by
+    # that much wherever the planes, not the ramp's top or the base rate, set it.
+    lead = 0.02
+    measured = lift_goal - lead * hand.closing_direction
+    lagging = rates(height, measured)
+    for j in faster:
+        if mid[j] < controller._return_max_rate[j] - 1e-9:
+            expected = max(base[j], mid[j] - lead / config.period)
+            assert lagging[j] == pytest.approx(expected, rel=1e-9)
+            moved = (lead + lagging[j] * config.period) * shared[j]
+            assert lagging[j] == pytest.approx(base[j]) or np.all(moved <= reach + 1e-12)
+
+
+def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
+    """The lift's opening starts at the closing rate, rises to finger_open_speed and tapers
+    back toward the goal (finger_open_ramp_time), never overshoots it and gets there; with
+    the ramp off every step is at finger_open_speed."""
+    import dataclasses
+
+    from drake_wbgrasp.probe import ControllerState, Mode
+
+    controller, kin, hand = dut.controller, dut.kinematics, dut.hand
+    config, dt = controller._config, controller._config.period
+    closing = hand.closing_direction != 0
+    sensed, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
+    s = ControllerState(mode=Mode.LIFT, phase_start=0.0, qa_command=sensed,
+                        lift_goal=lift_goal, lift_opening=sensed - lift_goal)
+    ramp = config.finger_open_ramp_time
+    steps, done, ticks = [], False, 0
+    while not done:
+        qa, done = controller._open_hand(s, s.qa_command)
+        step = np.abs(qa - s.qa_command)
+        steps.append(step)
+        remaining = np.abs(lift_goal - s.qa_command)
+        opened = np.abs(s.qa_command - sensed)
+        assert np.all(step <= remaining + 1e-12)  # never past the goal
+        # The law: the closing rate plus the lesser of opened and still to open over the
+        # ramp time, at most finger_open_speed.
+        law = np.minimum(controller._open_rate,
+                         controller._closing_rate + np.minimum(opened, remaining) / ramp) * dt
+        assert np.all(step[closing] <= law[closing] + 1e-12)
+        s = s.evolve(qa_command=qa)
+        ticks += 1
+        assert ticks < 100
+    steps = np.array(steps)[:, closing]
+    opening = np.abs(sensed - lift_goal)[closing]
+    rate_close, rate_open = controller._closing_rate[closing], controller._open_rate[closing]
+    wide = opening > rate_open * dt * 4  # joints that open far enough to reach full speed
+    assert wide.any()
+    np.testing.assert_allclose(steps[0][wide], rate_close[wide] * dt)
+    assert np.all(steps.max(axis=0)[wide] == pytest.approx(rate_open[wide] * dt))
+    last = [steps[np.flatnonzero(steps[:, k] > 0)[-1], k] for k in range(steps.shape[1])]
+    assert np.all(np.array(last)[wide] < rate_open[wide] * dt)  # slower into the goal
+    # The ramp off: full speed from the first tick.
+    plain = dataclasses.replace(config, finger_open_ramp_time=0.0)
+    controller._config = plain
+    try:
+        s0 = s.evolve(qa_command=sensed)
+        qa, _ = controller._open_hand(s0, sensed)
+        np.testing.assert_allclose(np.abs(qa - sensed)[closing][wide], rate_open[wide] * dt)
+    finally:
+        controller._config = config
