@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -158,6 +159,7 @@ class GraspController(LeafSystem):
         # Scratch context for kinematics only; nothing in it outlives a call.
         self._scratch = self._plant.CreateDefaultContext()
         self._q_pending = None
+        self._felt = None  # this tick's regions with any contact force
         self._hand = hand
         self._spaces = list(spaces)
         self._config = config
@@ -316,9 +318,14 @@ class GraspController(LeafSystem):
         if config.finger_return_ramp_time <= 0.0 or s.last_probe is None \
                 or len(s.last_probe.positions) == 0 or not returning.any():
             return base
-        self._sync_kinematics()
         ramped = ramped_return_rate(qa, s.return_goal, base,
                                     self._return_max_rate, config.finger_return_ramp_time)
+        # Only joints whose ramp would take them above the base rate need
+        # the planes (the others return at the base rate whatever they say).
+        rows = np.flatnonzero(returning & (ramped > base))
+        if len(rows) == 0:
+            return base
+        self._sync_kinematics()
         corners = self._corners_world().reshape(-1, 3)  # measured configuration
         probe = s.last_probe
         # In front of plane c: -(n_c . (x - p_c)) (n_c points into the object).
@@ -330,11 +337,14 @@ class GraspController(LeafSystem):
         # relative to its share of the reach that far (corner levers taken at
         # the open preshape, where a finger is straight and they are
         # longest), less the command's lead, over a tick.
+        shared = shared[rows]
         angle = np.divide(np.broadcast_to(reach, shared.shape), shared,
                           out=np.full(shared.shape, np.inf), where=shared > 0).min(axis=(1, 2))
-        lead = np.maximum(direction * (qa - measured), 0.0)
+        lead = np.maximum(direction[rows] * (qa[rows] - measured[rows]), 0.0)
         allowed = np.maximum(angle - lead, 0.0) / config.period
-        return np.maximum(base, np.minimum(ramped, allowed))
+        rates = base.copy()
+        rates[rows] = np.maximum(base[rows], np.minimum(ramped[rows], allowed))
+        return rates
 
     def _sync_kinematics(self) -> None:
         """Puts this tick's measured positions into the scratch context."""
@@ -364,9 +374,10 @@ class GraspController(LeafSystem):
             points = np.array([target.p_BQ for target in group])
             for target, p_BQ in zip(group, points, strict=True):
                 error = target.p_WQ_target - X_WB.multiply(p_BQ)
-                worst = max(worst, float(np.linalg.norm(error)))
+                # sqrt of the dot: what np.linalg.norm computes for a vector.
+                worst = max(worst, math.sqrt(error @ error))
                 rate = gain * error
-                speed = np.linalg.norm(rate)
+                speed = math.sqrt(rate @ rate)
                 if speed > MAX_POINT_SPEED:
                     rate *= MAX_POINT_SPEED / speed
                 rates.append(rate)
@@ -402,7 +413,13 @@ class GraspController(LeafSystem):
         # kinematics (closing the fingers does not, until it senses).
         self._q_pending = q
         measured = self._kin.actuated_positions(q)
-        touching = self._force.Eval(context) > self._config.contact_force_threshold
+        force = self._force.Eval(context)
+        touching = force > self._config.contact_force_threshold
+        # [ours] The closing guard trips on any contact the sensor reports,
+        # not only on light contact: a phalanx's box corner 1.4 mm into the
+        # object can bear less than the 0.05 N threshold, and the finger
+        # went on another 1.6 mm (3.04 mm in) before it counted as touching.
+        self._felt = force > 0.0
         new = self._handlers[s.mode](context, s, t, touching, measured)
         if new.mode != s.mode:
             rate = np.zeros_like(new.qa_command)
@@ -478,7 +495,7 @@ class GraspController(LeafSystem):
             # CLOSE_FINGERS takes slowly in the proximal-to-distal order);
             # guarded like every closing motion.
             # (return_step leaves the arm's joints alone: they do not close.)
-            blocked = joints_blocked(touching, hand.joint_region_mask)
+            blocked = joints_blocked(self._felt, hand.joint_region_mask)
             qa = return_step(qa, hand.closing_direction, s.return_goal,
                              self._return_rates(s, qa, measured), config.period, blocked)
         if done:
@@ -489,7 +506,7 @@ class GraspController(LeafSystem):
 
     def _close_fingers(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
-        blocked = joints_blocked(touching, hand.joint_region_mask)
+        blocked = joints_blocked(self._felt, hand.joint_region_mask)
         newly = blocked & ~s.stopped & (hand.closing_direction != 0)
         # A joint that trips its guard holds where it is (light contact).
         held = measured + hand.closing_direction * FINGER_PRESS

@@ -8,6 +8,7 @@ space; the active space's own wrench and error are logged beside them.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -44,39 +45,75 @@ class ProbeLog:
         return self
 
 
-#: The 28 vertex pairs of a box (every edge, face diagonal and body diagonal).
-_VERTEX_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
+#: The 12 edges of a box: vertex pairs that differ in one coordinate.
+_BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)
+                       if np.count_nonzero(box_vertices(np.ones(3))[i]
+                                           != box_vertices(np.ones(3))[j]) == 1])
 
 
-def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float) -> float:
-    """How deep (m) a box reaches into a cylinder's side: the radius less
-    the box's least distance from the cylinder's axis (0 if it does not
-    reach in).
+def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
+                          length: float = math.inf) -> float:
+    """How deep (m) a box reaches into a cylinder of the given length (along
+    its frame's z, centred on its origin; infinite if not given): 0 if it
+    does not reach in.
 
-    The depth of the box's deepest point below the curved surface, exact
-    away from the end caps (near a cap it over-states, never under-states).
-    The box projects along the axis onto a convex polygon, the hull of its 8
-    projected vertices; every segment between two vertices lies in that
-    hull and its boundary is made of such segments, so the least distance
-    from the axis to the polygon is the least over the 28 segments (the axis
-    passing through the box is not a case here: it would mean a depth of a
-    whole radius).
+    The part of the box between the two end-cap planes is a convex
+    polyhedron whose vertices are the box's vertices between them and the
+    crossings of its 12 edges with them. It projects along the axis onto a
+    convex polygon, the hull of its projected vertices; every segment
+    between two of them lies in that hull and its boundary is made of such
+    segments, so the least distance from the axis to the polygon is the
+    least over those segments (the axis passing through the box is not a
+    case here: it would mean a depth of a whole radius), and the radius less
+    it is how deep the box reaches below the curved side. A point's depth in
+    the cylinder is the lesser of its depths below the side and below the
+    nearer cap, so the result, the lesser of the deepest below the side and
+    the deepest below a cap, is exact where one point is deepest in both
+    (away from the caps: the side's depth) and never under-states.
 
     [ours] The logger's penetration watch uses this for the robot's boxes
     against the cylinder instead of the scene graph's point-pair depth,
     which for box-cylinder pairs (FCL's GJK/EPA) can jump: 3.06 mm reported
     where the box reaches 1.03 mm in, in a step where the box hardly moved.
+    Without the caps it reported a fingertip reaching past a cap 3.17 mm
+    "in" while its contact carried no force.
     """
     vertices = X_WB.multiply(box_vertices(half_extents).T).T - X_WC.translation()
     axis = X_WC.rotation().col(2)
-    radial = vertices - np.outer(vertices @ axis, axis)  # (8, 3), perpendicular to the axis
-    a, b = radial[_VERTEX_PAIRS[:, 0]], radial[_VERTEX_PAIRS[:, 1]]
+    along = vertices @ axis
+    half = 0.5 * length
+    if math.isfinite(half):
+        points = [vertices[np.abs(along) <= half]]
+        for cap in (-half, half):
+            i, j = _BOX_EDGES[:, 0], _BOX_EDGES[:, 1]
+            crossing = (along[i] - cap) * (along[j] - cap) < 0.0
+            if crossing.any():
+                i, j = i[crossing], j[crossing]
+                t = (cap - along[i]) / (along[j] - along[i])
+                points.append(vertices[i] + t[:, None] * (vertices[j] - vertices[i]))
+        vertices = np.concatenate(points)
+        if len(vertices) == 0:
+            return 0.0
+        along = vertices @ axis
+    radial = vertices - np.outer(along, axis)  # perpendicular to the axis
+    n = len(vertices)
+    pairs = _VERTEX_PAIRS if n == 8 else np.array(
+        [(i, j) for i in range(n) for j in range(i + 1, n)] or [(0, 0)])
+    a, b = radial[pairs[:, 0]], radial[pairs[:, 1]]
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
     t = np.clip(-np.einsum("ij,ij->i", a, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
     nearest = a + t[:, None] * ab
     distance = float(np.sqrt(np.einsum("ij,ij->i", nearest, nearest).min()))
-    return max(0.0, radius - distance)
+    below_side = radius - distance
+    if not math.isfinite(half):
+        return max(0.0, below_side)
+    below_cap = half - (0.0 if along.min() <= 0.0 <= along.max() else np.abs(along).min())
+    return max(0.0, min(below_side, float(below_cap)))
+
+
+#: The 28 vertex pairs of a box (every edge, face diagonal and body diagonal).
+_VERTEX_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
 
 
 def _wrench(positions: np.ndarray, normals: np.ndarray) -> tuple[float, float]:
@@ -179,13 +216,13 @@ class ProbeLogger(LeafSystem):
             if len(boxes) == 1 and len(cylinders) == 1:
                 box, cylinder = shapes[boxes[0]], shapes[cylinders[0]]
                 kind = (boxes[0], 0.5 * np.asarray(box.size()),
-                        cylinders[0], cylinder.radius())
+                        cylinders[0], cylinder.radius(), cylinder.length())
             self._pair_kind[key] = kind
         if not kind:
             return pair.depth
-        box_id, half, cylinder_id, radius = kind
+        box_id, half, cylinder_id, radius, length = kind
         return box_in_cylinder_depth(query.GetPoseInWorld(box_id), half,
-                                     query.GetPoseInWorld(cylinder_id), radius)
+                                     query.GetPoseInWorld(cylinder_id), radius, length)
 
     def log(self, context) -> list[dict]:
         """The rows logged so far."""

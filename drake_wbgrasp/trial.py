@@ -28,13 +28,14 @@ _IK_SEED = {"shoulder_pitch": -1.0, "elbow": 2.0, "wrist_pitch": 0.5}
 MAX_SIM_TIME_PER_PROBE = 4.0
 # [ours] How far past a joint limit the simulated joint may be before the
 # trial counts as broken, rad; the logger watches it at every controller
-# tick. SAP adds a joint's limit constraint only when the step's start state
-# is near the limit, so a light joint that is struck passes its limit by
-# about its speed times one step before it is pushed back: with the 10 ms
-# step the palm cup (10 g, 4 N*m/rad) passes its open limit by up to 0.03 rad
-# when its ulnar pad meets the object at 10-25 N (0.02 was the bound when the
-# limits were only sampled every CHUNK, which missed most of these).
-JOINT_LIMIT_TOLERANCE = 0.04
+# tick (it was sampled every CHUNK, which missed most excursions). SAP adds a
+# joint's limit constraint only when the step's start state is near the
+# limit, so a light joint that is struck passes it by about its speed times
+# one step before it is pushed back: the palm cup (10 g, 4 N*m/rad), opened
+# to 0.01 rad from its open limit, went up to 0.031 rad past it with the
+# 10 ms step; opened to 0.05 rad (finger_open_margin) the worst of the
+# seed-0 run is 0.014 rad.
+JOINT_LIMIT_TOLERANCE = 0.02
 # [ours] A start whose robot geometry intersects the object (a tilt or an
 # offset can put a palm pad's edge below the cylinder's top even with the
 # groove 1.5 cm above it: 4 of the 80 starts of seeds 0 and 1, up to 4 mm)

@@ -169,6 +169,32 @@ def test_box_in_cylinder_depth_is_exact_on_the_side():
     assert box_in_cylinder_depth(RigidTransform(R_WB, outside), half, X_WC, radius) == 0.0
 
 
+def test_box_in_cylinder_depth_stops_at_the_end_caps():
+    """A box 5 mm inside the side reaches 5 mm in between the caps; past a cap it reaches 0
+    (the infinite cylinder would say 5 mm); straddling a cap with 1 mm of its length inside,
+    1 mm (the depth below the cap); a box along the axis through the middle reaches a whole
+    radius, capped by neither end."""
+    from drake_wbgrasp.logger import box_in_cylinder_depth
+
+    radius, length, half = 0.04, 0.30, np.array([0.01, 0.02, 0.005])
+    X_WC = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.1, -0.2, 0.3])
+    axis, across = X_WC.rotation().col(2), X_WC.rotation().col(0)
+    R_WB = RotationMatrix(np.column_stack([axis, np.cross(across, axis), across]))
+    radial = (radius - 0.005 + half[2]) * across
+
+    def depth(axial_centre, finite=True):
+        X_WB = RigidTransform(R_WB, X_WC.translation() + radial + axial_centre * axis)
+        return box_in_cylinder_depth(X_WB, half, X_WC, radius,
+                                     length if finite else np.inf)
+
+    assert depth(0.05) == pytest.approx(0.005, abs=1e-12)
+    assert depth(length / 2 + half[0] + 0.001) == 0.0
+    assert depth(length / 2 + half[0] + 0.001, finite=False) == pytest.approx(0.005, abs=1e-12)
+    assert depth(-(length / 2 + half[0] - 0.001)) == pytest.approx(0.001, abs=1e-12)
+    through = RigidTransform(R_WB, X_WC.translation())
+    assert box_in_cylinder_depth(through, half, X_WC, radius, length) == pytest.approx(radius)
+
+
 def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(closed_hand):
     """On every box-cylinder contact of the closed hand the exact depth and the scene graph's
     point-pair depth agree to 0.1 mm (they part only where FCL's estimate jumps), and the
