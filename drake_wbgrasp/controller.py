@@ -36,7 +36,7 @@ from drake_wbgrasp.probe import (
 from drake_wbgrasp.scenario import ControllerConfig
 
 # [ours] Resolved-rate motions move contact points no faster than this, m/s:
-# 0.5 mm per 5 ms step, far under half a phalanx's thickness (DESIGN.md
+# 1 mm per 10 ms step, far under half a phalanx's thickness (DESIGN.md
 # section 4: faster closing tunnels).
 MAX_POINT_SPEED = 0.10
 # [ours] A resolved-rate motion that cannot get closer (the joints' command
@@ -53,11 +53,11 @@ STALL_TIME = 0.05
 # to bring the second pad down before the fingers close anyway, s.
 PALM_SETTLE_TIME = 0.15
 # [ours] A hand joint whose guard trips holds this far past where it is, so
-# that its phalanx keeps a light touch (0.04 N*m at 4 N*m/rad gains: about
-# 0.4 N at a 9 cm fingertip lever), rad. 0.02 pressed an index fingertip's
-# box corner 2.86 mm in with the 10 ms plant step (2.38 mm at worst with
-# 0.01 on the same 24 trials x 40 probes): the guard sees a touch when the
-# corner is already up to a step's travel in, and the press adds to that.
+# that its phalanx keeps a light touch (0.02 N*m at 4 N*m/rad gains: about
+# 0.2 N at a 9 cm fingertip lever), rad. 0.02 pressed an index fingertip's
+# box corner 2.86 mm in with the 10 ms plant step (2.68 mm with 0.005 on
+# that trial): the guard sees a touch when the corner is already up to a
+# step's travel in, and the press adds to that.
 FINGER_PRESS = 0.005
 # [ours] A displacement that runs into the object (any region
 # pressing harder than this, N) ends at once, with the arm's command taken

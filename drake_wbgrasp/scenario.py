@@ -27,18 +27,20 @@ def _default_plant_config() -> MultibodyPlantConfig:
     # from a step's start state, so a corner can move into the object by
     # its speed times one step before anything resists it: with closing
     # joints held to finger_tip_speed that is 1.5 mm, with the fast return's
-    # base rate (finger_return_tip_speed) 4.5 mm. Measured on trials 0-7
-    # of all three experiments (40 probes, seed 0): 10 ms with this
-    # controller against 5 ms with the previous one (0.6 m/s return, no
-    # opening ramp, 0.02 rad press) 0.75x the wall (66.9 against 89.5 s on
-    # two workers), summed sim 561 against 496 s, worst penetration 2.39
-    # against 2.19 mm, mean curves within the trial-to-trial spread. 10 ms
-    # with the previous controller failed 2 of 24 trials: a ring fingertip
-    # 3.22 mm in after a 6 mm step of the return, and the palm cup 0.025 rad
-    # past its open limit when the lift opened every joint at once (see
-    # finger_open_ramp_time). Earlier, 5 ms against 2.5 ms (proximal-distal
-    # trials 0 and 5, 20 probes): per-probe net force within 0.12 and
-    # 0.60 N at worst, penetration 0.96 vs 0.89 and 1.24 vs 1.21 mm.
+    # base rate (finger_return_tip_speed) 3 mm. Measured on trials 0-7 of
+    # all three experiments (40 probes, seed 0, two workers): 10 ms with
+    # this controller 69.1 s wall, 585 s summed sim, worst penetration
+    # 2.97 mm, joints within 0.008 rad of their limits; 5 ms with the
+    # previous one (0.6 m/s return, no opening ramp or margin, 0.02 rad
+    # press) 89.5 s, 496 s, 2.19 mm; mean curves within the trial-to-trial
+    # spread. 10 ms with the previous controller failed 2 of 24 trials: a
+    # ring fingertip 3.22 mm in after a 6 mm step of the return, and the
+    # palm cup 0.025 rad past its open limit when the lift opened every
+    # joint at once (see finger_open_ramp_time, finger_open_margin). The
+    # full run: 5 min 23 s against 8 min 1 s. Earlier, 5 ms against 2.5 ms
+    # (proximal-distal trials 0 and 5, 20 probes): per-probe net force
+    # within 0.12 and 0.60 N at worst, penetration 0.96 vs 0.89 and 1.24 vs
+    # 1.21 mm.
     return MultibodyPlantConfig(
         time_step=0.010,
         discrete_contact_approximation="sap",
@@ -218,15 +220,16 @@ class ControllerConfig:
     # hand's own motion since sensing has carried those corners (forward
     # kinematics of the controller's commands: the palm's motion, which a
     # turn of the palm makes centimetres at the fingertips, the
-    # displacement's joint motion and the guard's 0.02 rad press). The
+    # displacement's joint motion and the guard's 0.005 rad press). The
     # 6 mm covers the contact's sinking (1-2 mm) and a tick of slow travel;
     # on 24 trials x 40 probes 4 mm let one trial reach 3.05 mm. The return
-    # runs at the rate that holds every corner to 0.45 m/s (4.5 mm a tick
-    # and a plant step; 0.6 m/s, 6 mm, took a ring fingertip 3.22 mm in
-    # with the 10 ms step), or
-    # faster, up to 12 rad/s, where the tangent planes of the contacts
-    # sensed at the last probe clear the corners (the object taken convex:
-    # a corner moves at most half its clearance beyond 4 mm a tick), and it
+    # runs at the rate that holds every corner to 0.3 m/s (3 mm a tick and
+    # a plant step, shared among the joints that move it; 0.6 m/s, 6 mm,
+    # took a ring fingertip 3.22 mm in with the 10 ms step, and 0.45 m/s an
+    # index fingertip 3.9 mm), or faster, up to 12 rad/s, where the tangent
+    # planes of the contacts sensed at the last probe clear the corners (the
+    # object taken convex: a corner's lead plus its step stays within its
+    # clearance beyond 4 mm), and it
     # tapers to the base rate over its last ticks (0.03 s). The tapering
     # return alone, at 12 rad/s everywhere, pushed 5 of 120 trials past the
     # bound (4.2-4.3 mm: fingers meeting the object mid-sweep after a large

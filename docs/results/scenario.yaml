@@ -1,6 +1,6 @@
 seed: 0
 plant_config:
-  time_step: 0.005
+  time_step: 0.01
   use_sampled_output_ports: true
   penetration_allowance: 0.001
   stiction_tolerance: 0.0001
@@ -44,12 +44,14 @@ controller:
   palm_return_speed: 0.06
   palm_slow_zone: 0.003
   finger_return_speed: 12.0
-  finger_return_tip_speed: 0.6
+  finger_return_tip_speed: 0.3
   finger_slow_zone: 0.006
   finger_return_ramp_time: 0.03
   finger_return_clearance: 0.004
   lift_tolerance: 0.002
   finger_open_speed: 12.0
+  finger_open_margin: 0.05
+  finger_open_ramp_time: 0.015
 opposition_spaces:
 - name: palmar
   virtual_fingers:
