@@ -253,8 +253,8 @@ class ControllerConfig:
     # palm cup, opened to 0.01 rad from its open limit, was swung 0.032 rad
     # past it when the palm's ulnar pad met the object at 23 N in one step of
     # a palmar displacement (0.024 rad in another trial). Opened to 0.05 rad
-    # from the limit both stay inside. (0.05 on every limit, both sides and
-    # the arm's, pressed a palm pad 2.9 mm in on another trial.)
+    # from the limit both stay inside. Only the open side: the closing
+    # limits and the arm's keep joint_limit_margin.
     finger_open_margin: float = 0.05
     finger_open_ramp_time: float = 0.015
 

@@ -31,10 +31,10 @@ MAX_SIM_TIME_PER_PROBE = 4.0
 # tick (it was sampled every CHUNK, which missed most excursions). SAP adds a
 # joint's limit constraint only when the step's start state is near the
 # limit, so a light joint that is struck passes it by about its speed times
-# one step before it is pushed back: the palm cup (10 g, 4 N*m/rad), opened
-# to 0.01 rad from its open limit, went up to 0.031 rad past it with the
-# 10 ms step; opened to 0.05 rad (finger_open_margin) the worst of the
-# seed-0 run is 0.014 rad.
+# one step before it is pushed back: the palm cup (0.1 kg on a 4 N*m/rad
+# PD), opened to 0.01 rad from its open limit, went up to 0.031 rad past it
+# with the 10 ms step; opened to 0.05 rad (finger_open_margin) the worst of
+# the seed-0 run is 0.014 rad.
 JOINT_LIMIT_TOLERANCE = 0.02
 # [ours] A start whose robot geometry intersects the object (a tilt or an
 # offset can put a palm pad's edge below the cylinder's top even with the
