@@ -30,7 +30,7 @@ def _default_plant_config() -> MultibodyPlantConfig:
     # base rate (finger_return_tip_speed) 3 mm. Measured on trials 0-7 of
     # all three experiments (40 probes, seed 0, two workers): 10 ms with
     # this controller 69.1 s wall, 585 s summed sim, worst penetration
-    # 2.97 mm, joints within 0.008 rad of their limits; 5 ms with the
+    # 2.97 mm, no joint more than 0.008 rad past a limit; 5 ms with the
     # previous one (0.6 m/s return, no opening ramp or margin, 0.02 rad
     # press) 89.5 s, 496 s, 2.19 mm; mean curves within the trial-to-trial
     # spread. 10 ms with the previous controller failed 2 of 24 trials: a
@@ -156,9 +156,11 @@ class ControllerConfig:
             rad/s.
         finger_open_margin: the lift's opening stops this far inside each
             hand joint's open limit (and at least joint_limit_margin), rad.
-        finger_open_ramp_time: the opening's rate tapers to the closing
-            rate by the angle still to open over this time, s (0: no taper;
-            the joints then reach their open goal at finger_open_speed).
+        finger_open_ramp_time: the opening starts at the closing rate and
+            rises by the angle opened so far over this time, up to
+            finger_open_speed, and tapers back to the closing rate by the
+            angle still to open over the same time, s (0: no ramp; the
+            joints open at finger_open_speed throughout).
         lift_tolerance: the lift ends when the palm is within this distance
             of its lifted pose and the hand is open (or, before a
             displacement that moves only the arm, nothing touches: the hand

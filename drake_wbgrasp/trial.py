@@ -32,7 +32,7 @@ MAX_SIM_TIME_PER_PROBE = 4.0
 # joint's limit constraint only when the step's start state is near the
 # limit, so a light joint that is struck passes it by about its speed times
 # one step before it is pushed back: the palm cup (0.1 kg on a 4 N*m/rad
-# PD), opened to 0.01 rad from its open limit, went up to 0.031 rad past it
+# PD), opened to 0.01 rad from its open limit, went 0.031-0.032 rad past it
 # with the 10 ms step; opened to 0.05 rad (finger_open_margin) the worst of
 # the seed-0 run is 0.014 rad.
 JOINT_LIMIT_TOLERANCE = 0.02
