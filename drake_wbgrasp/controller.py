@@ -159,7 +159,6 @@ class GraspController(LeafSystem):
         # Scratch context for kinematics only; nothing in it outlives a call.
         self._scratch = self._plant.CreateDefaultContext()
         self._q_pending = None
-        self._felt = None  # this tick's regions with any contact force
         self._hand = hand
         self._spaces = list(spaces)
         self._config = config
@@ -292,8 +291,8 @@ class GraspController(LeafSystem):
         sees a tick late has not pressed in, and a fast joint slows down
         before its lead runs out, not after; its rate also tapers to the
         base rate over the return's last ticks (finger_return_ramp_time)
-        and stays within finger_return_speed
-        and the model's velocity limit. Where no plane clears a corner by
+        and stays within finger_return_speed and the model's velocity
+        limit. Where no plane clears a corner by
         more than the margin, the joint returns at the base rate (faster
         than the clearance allows: the slow zone and the guard are what
         protect that part, as before). Needs the scratch context at the
@@ -413,13 +412,7 @@ class GraspController(LeafSystem):
         # kinematics (closing the fingers does not, until it senses).
         self._q_pending = q
         measured = self._kin.actuated_positions(q)
-        force = self._force.Eval(context)
-        touching = force > self._config.contact_force_threshold
-        # [ours] The closing guard trips on any contact the sensor reports,
-        # not only on light contact: a phalanx's box corner 1.4 mm into the
-        # object can bear less than the 0.05 N threshold, and the finger
-        # went on another 1.6 mm (3.04 mm in) before it counted as touching.
-        self._felt = force > 0.0
+        touching = self._force.Eval(context) > self._config.contact_force_threshold
         new = self._handlers[s.mode](context, s, t, touching, measured)
         if new.mode != s.mode:
             rate = np.zeros_like(new.qa_command)
@@ -468,8 +461,7 @@ class GraspController(LeafSystem):
             # the contact.
             speed = config.palm_return_speed
         if done:
-            # One last step that presses the palm in by PALM_PRESS (not when
-            # a region already presses harder than the guard force).
+            # One last step that presses the palm in by PALM_PRESS.
             speed = PALM_PRESS / config.period
         points, velocities = [], []
         for k in range(len(hand.palm_pads)):
@@ -495,7 +487,7 @@ class GraspController(LeafSystem):
             # CLOSE_FINGERS takes slowly in the proximal-to-distal order);
             # guarded like every closing motion.
             # (return_step leaves the arm's joints alone: they do not close.)
-            blocked = joints_blocked(self._felt, hand.joint_region_mask)
+            blocked = joints_blocked(self._felt(context), hand.joint_region_mask)
             qa = return_step(qa, hand.closing_direction, s.return_goal,
                              self._return_rates(s, qa, measured), config.period, blocked)
         if done:
@@ -506,7 +498,7 @@ class GraspController(LeafSystem):
 
     def _close_fingers(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
-        blocked = joints_blocked(self._felt, hand.joint_region_mask)
+        blocked = joints_blocked(self._felt(context), hand.joint_region_mask)
         newly = blocked & ~s.stopped & (hand.closing_direction != 0)
         # A joint that trips its guard holds where it is (light contact).
         held = measured + hand.closing_direction * FINGER_PRESS
@@ -618,8 +610,8 @@ class GraspController(LeafSystem):
 
     def _open_hand(self, s: ControllerState, qa: np.ndarray) -> tuple[np.ndarray, bool]:
         """One tick of the hand's opening toward the lift goal set at
-        sensing, at finger_open_speed tapering to the closing rate near the
-        goal (opening cannot hit the object).
+        sensing, ramped from the closing rate up to finger_open_speed and back
+        down near the goal (opening cannot hit the object).
 
         Returns:
             (qa with the closing joints stepped, whether they are there).
@@ -693,6 +685,16 @@ class GraspController(LeafSystem):
         moved = np.linalg.norm(self._corners_at(qa_full) - s.corners_sensed, axis=2).max(axis=1)
         return np.where(self._levers > 0,
                         self._per_joint(moved) / np.maximum(self._levers, 1e-9), 0.0)
+
+    def _felt(self, context) -> np.ndarray:
+        """(R,) bool: the regions with any contact force this tick.
+
+        [ours] The closing guard trips on these, not only on light contact
+        (contact_force_threshold, which sensing uses): a phalanx's box corner
+        1.4 mm into the object can bear less than 0.05 N, and the finger went
+        on another 1.6 mm (3.04 mm in) before it counted as touching.
+        """
+        return self._force.Eval(context) > 0.0
 
     def _collided(self, context) -> bool:
         return bool(np.any(self._force.Eval(context) > GUARD_FORCE))

@@ -18,7 +18,7 @@ from pydrake.systems.framework import LeafSystem
 from drake_wbgrasp import grasp_math
 from drake_wbgrasp.opposition import OppositionSpace, space_wrench
 from drake_wbgrasp.probe import ProbeSnapshot
-from drake_wbgrasp.scene import box_vertices
+from drake_wbgrasp.scene import BOX_VERTEX_SIGNS, box_vertices
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,10 +45,22 @@ class ProbeLog:
         return self
 
 
+_PAIRS: dict = {}
+
+
+def _pairs(n: int) -> np.ndarray:
+    """(P, 2) every pair (i < j) among n points, in row order; one pair
+    (0, 0) for a single point."""
+    pairs = _PAIRS.get(n)
+    if pairs is None:
+        pairs = np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
+        _PAIRS[n] = pairs
+    return pairs
+
+
 #: The 12 edges of a box: vertex pairs that differ in one coordinate.
-_BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)
-                       if np.count_nonzero(box_vertices(np.ones(3))[i]
-                                           != box_vertices(np.ones(3))[j]) == 1])
+_BOX_EDGES = np.array([(i, j) for i, j in _pairs(8)
+                       if np.count_nonzero(BOX_VERTEX_SIGNS[i] != BOX_VERTEX_SIGNS[j]) == 1])
 
 
 def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
@@ -96,9 +108,7 @@ def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
             return 0.0
         along = vertices @ axis
     radial = vertices - np.outer(along, axis)  # perpendicular to the axis
-    n = len(vertices)
-    pairs = _VERTEX_PAIRS if n == 8 else np.array(
-        [(i, j) for i in range(n) for j in range(i + 1, n)] or [(0, 0)])
+    pairs = _pairs(len(vertices))
     a, b = radial[pairs[:, 0]], radial[pairs[:, 1]]
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
@@ -111,9 +121,6 @@ def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
     below_cap = half - (0.0 if along.min() <= 0.0 <= along.max() else np.abs(along).min())
     return max(0.0, min(below_side, float(below_cap)))
 
-
-#: The 28 vertex pairs of a box (every edge, face diagonal and body diagonal).
-_VERTEX_PAIRS = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)])
 
 
 def _wrench(positions: np.ndarray, normals: np.ndarray) -> tuple[float, float]:
@@ -201,7 +208,8 @@ class ProbeLogger(LeafSystem):
             self._limits = (lower, upper)
             self._robot_state = self.DeclareVectorInputPort("robot_state", 2 * len(lower))
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
-        self._pair_kind: dict = {}  # (id_A, id_B) -> () or (box id, half extents, cylinder id, r)
+        # (id_A, id_B) -> () or (box id, half extents, cylinder id, radius, length)
+        self._pair_kind: dict = {}
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     def _pair_depth(self, query, pair) -> float:
