@@ -15,7 +15,7 @@ import math
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 from drake_wbgrasp.kinematics import ActuatedKinematics, damped_least_squares
 from drake_wbgrasp.opposition import OppositionSpace, space_displacements, space_wrench
@@ -147,7 +147,8 @@ class GraspController(LeafSystem):
             N^2 + (N*m)^2.
 
     State:
-        one abstract `ControllerState` (mode, commands, targets, counters).
+        one abstract `ControllerState` (mode, commands, targets, counters);
+        discrete: the desired state and the probe count (the outputs).
     """
 
     def __init__(self, *, kinematics: ActuatedKinematics, hand: HandDescription,
@@ -165,8 +166,9 @@ class GraspController(LeafSystem):
         self._probes = int(probes)
         self._bodies = {i: self._plant.get_body(BodyIndex(i)) for i in
                         set(hand.region_body_index) | {hand.palm_body_index}}
+        self._region_frames = [self._bodies[b].body_frame() for b in hand.region_body_index]
         n_regions = len(hand.region_names)
-        nq = self._plant.num_positions()
+        nq = self._nq = self._plant.num_positions()
         nv = self._plant.num_velocities()
         self._lower = kinematics.lower + config.joint_limit_margin
         self._upper = kinematics.upper - config.joint_limit_margin
@@ -211,6 +213,9 @@ class GraspController(LeafSystem):
         # (finger_return_ramp_time: the rate tapers to the one above over
         # the return's last ticks).
         self._return_max_rate = np.minimum(vmax, config.finger_return_speed)
+        # Per set of returning joints (as bytes): `_shared_levers`.
+        self._shared_cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self._blocked_cache: dict[bytes, np.ndarray] = {}  # `_blocked`
         self._open_rate = np.minimum(vmax, config.finger_open_speed)
         # The fast return stops this far short (rad) of where the lift
         # began, so that the fastest corner each joint moves has
@@ -229,6 +234,14 @@ class GraspController(LeafSystem):
             qa_command=np.clip(initial_command, self._lower, self._upper),
             stopped=np.zeros(kinematics.num_actuated, dtype=bool))
         self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial))
+        # The two outputs read at every tick (the plant's desired state, the
+        # logger's and sequencer's probe count) are also kept as discrete
+        # state, so that they are state output ports, read without a call
+        # into Python.
+        na = kinematics.num_actuated
+        self._desired_index = self.DeclareDiscreteState(
+            np.concatenate([initial.qa_command, np.zeros(na)]))
+        self._probes_index = self.DeclareDiscreteState(1)
         self._handlers = {
             Mode.APPROACH_PALM: self._approach_palm,
             Mode.CLOSE_FINGERS: self._close_fingers,
@@ -236,13 +249,11 @@ class GraspController(LeafSystem):
             Mode.DISPLACE: self._displace,
         }
         self.DeclarePeriodicUnrestrictedUpdateEvent(config.period, 0.0, self._update)
-        na = kinematics.num_actuated
-        self.DeclareVectorOutputPort(
-            "desired_state", 2 * na, self._calc_desired_state,
-            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
-        self.DeclareVectorOutputPort(
-            "probes_done", 1, lambda c, o: o.SetFromVector([self._state(c).probes_done]),
-            prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
+        # The commanded rate is fed forward as the desired velocity, so the
+        # PD's damping does not make the joints lag (a lagging arm stores
+        # force that is released into the object when a guard trips).
+        self.DeclareStateOutputPort("desired_state", self._desired_index)
+        self.DeclareStateOutputPort("probes_done", self._probes_index)
         self.DeclareVectorOutputPort(
             "mode", 1, lambda c, o: o.SetFromVector([int(self._state(c).mode)]),
             prerequisites_of_calc={self.abstract_state_ticket(self._state_index)})
@@ -260,19 +271,10 @@ class GraspController(LeafSystem):
 
     def set_initial_command(self, context, qa: np.ndarray) -> None:
         """Sets the starting command (the trial's initial configuration)."""
-        state = self._state(context).evolve(
-            qa_command=np.clip(qa, self._lower, self._upper), desired=None)
+        state = self._state(context).evolve(qa_command=np.clip(qa, self._lower, self._upper))
         context.get_mutable_abstract_state(self._state_index).set_value(state)
-
-    def _calc_desired_state(self, context, output: BasicVector) -> None:
-        # The commanded rate is fed forward as the desired velocity, so the
-        # PD's damping does not make the joints lag (a lagging arm stores
-        # force that is released into the object when a guard trips).
-        s = self._state(context)
-        if s.desired is None:
-            output.SetFromVector(np.concatenate([s.qa_command, np.zeros_like(s.qa_command)]))
-        else:
-            output.SetFromVector(s.desired)
+        context.get_mutable_discrete_state(self._desired_index).SetFromVector(
+            np.concatenate([state.qa_command, np.zeros_like(state.qa_command)]))
 
     def _return_rates(self, s: ControllerState, qa: np.ndarray,
                       measured: np.ndarray) -> np.ndarray:
@@ -307,13 +309,7 @@ class GraspController(LeafSystem):
         # reach from each, so that together they hold it to
         # finger_return_tip_speed and to its reach (each at the full speed
         # took an index fingertip 3.9 mm in: 8 mm in one 10 ms step).
-        levers = self._corner_levers
-        moving = returning[:, None, None] & (levers > 0)
-        shared = levers * np.maximum(moving.sum(axis=0), 1)[None]  # (J, R, 8)
-        longest = shared.max(axis=(1, 2))
-        base = np.where(longest > 0, np.minimum(
-            self._return_max_rate,
-            config.finger_return_tip_speed / np.maximum(longest, 1e-9)), self._return_rate)
+        shared, base = self._shared_levers(returning)
         if config.finger_return_ramp_time <= 0.0 or s.last_probe is None \
                 or len(s.last_probe.positions) == 0 or not returning.any():
             return base
@@ -337,13 +333,37 @@ class GraspController(LeafSystem):
         # the open preshape, where a finger is straight and they are
         # longest), less the command's lead, over a tick.
         shared = shared[rows]
-        angle = np.divide(np.broadcast_to(reach, shared.shape), shared,
-                          out=np.full(shared.shape, np.inf), where=shared > 0).min(axis=(1, 2))
+        angle = np.divide(reach[None], shared, out=np.full(shared.shape, np.inf),
+                          where=shared > 0).min(axis=(1, 2))
         lead = np.maximum(direction[rows] * (qa[rows] - measured[rows]), 0.0)
         allowed = np.maximum(angle - lead, 0.0) / config.period
         rates = base.copy()
         rates[rows] = np.maximum(base[rows], np.minimum(ramped[rows], allowed))
         return rates
+
+    def _shared_levers(self, returning: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For one set of returning joints: each joint's share of every
+        corner lever, (J, R, 8), m/rad, and its base return rate, (J,),
+        rad/s (see `_return_rates`). They depend on the set alone, and a
+        trial's returns go through 15-30 sets, so each is worked out once
+        (every tick, they cost about 45 us of each call's 210)."""
+        key = returning.tobytes()
+        cached = self._shared_cache.get(key)
+        if cached is None:
+            if len(self._shared_cache) >= 512:  # 20 kB each; a trial adds about ten
+                self._shared_cache.clear()
+            levers = self._corner_levers
+            moving = returning[:, None, None] & (levers > 0)
+            shared = levers * np.maximum(moving.sum(axis=0), 1)[None]  # (J, R, 8)
+            longest = shared.max(axis=(1, 2))
+            base = np.where(longest > 0, np.minimum(
+                self._return_max_rate,
+                self._config.finger_return_tip_speed / np.maximum(longest, 1e-9)),
+                self._return_rate)
+            shared.flags.writeable = False
+            base.flags.writeable = False
+            cached = self._shared_cache[key] = (shared, base)
+        return cached
 
     def _sync_kinematics(self) -> None:
         """Puts this tick's measured positions into the scratch context."""
@@ -387,7 +407,7 @@ class GraspController(LeafSystem):
         dq = damped_least_squares(J, np.concatenate(rates), self._config.damping)
         step = np.zeros_like(qa)
         step[mask] = dq * dt
-        new = np.clip(qa + step, self._lower, self._upper)
+        new = (qa + step).clip(self._lower, self._upper)
         return new, worst, float(np.linalg.norm(dq))
 
     def _point_velocity_step(self, qa: np.ndarray, points, velocities, mask) -> np.ndarray:
@@ -398,7 +418,7 @@ class GraspController(LeafSystem):
         dq = damped_least_squares(J, np.concatenate(velocities), self._config.damping)
         step = np.zeros_like(qa)
         step[mask] = dq * self._config.period
-        return np.clip(qa + step, self._lower, self._upper)
+        return (qa + step).clip(self._lower, self._upper)
 
     # ------------------------------------------------------------------ update
     def _update(self, context, state):
@@ -406,8 +426,7 @@ class GraspController(LeafSystem):
         if s.mode == Mode.DONE:
             return EventStatus.ReachedTermination(self, "all probes taken")
         t = context.get_time()
-        nq = self._plant.num_positions()
-        q = self._robot_state.Eval(context)[:nq]
+        q = self._robot_state.Eval(context)[:self._nq]
         # The scratch context gets these positions only if the phase needs
         # kinematics (closing the fingers does not, until it senses).
         self._q_pending = q
@@ -418,8 +437,12 @@ class GraspController(LeafSystem):
             rate = np.zeros_like(new.qa_command)
         else:
             rate = (new.qa_command - s.qa_command) / self._config.period
-        new = new.evolve(desired=np.concatenate([new.qa_command, rate]))
         state.get_mutable_abstract_state(self._state_index).set_value(new)
+        state.get_mutable_discrete_state(self._desired_index).SetFromVector(
+            np.concatenate([new.qa_command, rate]))
+        if new.probes_done != s.probes_done:
+            state.get_mutable_discrete_state(self._probes_index).SetFromVector(
+                [new.probes_done])
         # Entering DONE is a normal step: the next tick terminates, so that the
         # logger, ticking with it, still records the last probe.
         return EventStatus.Succeeded()
@@ -487,7 +510,7 @@ class GraspController(LeafSystem):
             # CLOSE_FINGERS takes slowly in the proximal-to-distal order);
             # guarded like every closing motion.
             # (return_step leaves the arm's joints alone: they do not close.)
-            blocked = joints_blocked(self._felt(context), hand.joint_region_mask)
+            blocked = self._blocked(context)
             qa = return_step(qa, hand.closing_direction, s.return_goal,
                              self._return_rates(s, qa, measured), config.period, blocked)
         if done:
@@ -498,11 +521,11 @@ class GraspController(LeafSystem):
 
     def _close_fingers(self, context, s, t, touching, measured):
         hand, config = self._hand, self._config
-        blocked = joints_blocked(self._felt(context), hand.joint_region_mask)
+        blocked = self._blocked(context)
         newly = blocked & ~s.stopped & (hand.closing_direction != 0)
         # A joint that trips its guard holds where it is (light contact).
         held = measured + hand.closing_direction * FINGER_PRESS
-        qa_start = np.where(newly, np.clip(held, self._lower, self._upper), s.qa_command)
+        qa_start = np.where(newly, held.clip(self._lower, self._upper), s.qa_command)
         stopped = s.stopped | blocked
         qa, stopped = closing_step(qa_start, stopped, hand.closing_direction,
                                    self._closed, self._closing_rate, config.period,
@@ -636,7 +659,7 @@ class GraspController(LeafSystem):
                                    self._open_rate, config.finger_open_ramp_time),
                 self._closing_rate + opened / config.finger_open_ramp_time)
         max_step = rate * config.period
-        step = np.clip(s.lift_goal - s.qa_command, -max_step, max_step)
+        step = (s.lift_goal - s.qa_command).clip(-max_step, max_step)
         qa = qa.copy()
         qa[opening] = s.qa_command[opening] + step[opening]
         return qa, bool(np.all(np.abs(s.lift_goal - qa)[opening] < 1e-6))
@@ -653,8 +676,9 @@ class GraspController(LeafSystem):
     def _corners_world(self) -> np.ndarray:
         """(R, 8, 3) every tactile region's corners in the world at the
         scratch context's configuration, m."""
-        poses = np.array([self._bodies[b].body_frame().CalcPoseInWorld(self._scratch)
-                          .GetAsMatrix34() for b in self._hand.region_body_index])
+        scratch = self._scratch
+        poses = np.array([frame.CalcPoseInWorld(scratch).GetAsMatrix34()
+                          for frame in self._region_frames])
         return np.einsum("rij,rkj->rki", poses, self._corners_h)
 
     def _corners_at(self, qa: np.ndarray) -> np.ndarray:
@@ -695,6 +719,20 @@ class GraspController(LeafSystem):
         on another 1.6 mm (3.04 mm in) before it counted as touching.
         """
         return self._force.Eval(context) > 0.0
+
+    def _blocked(self, context) -> np.ndarray:
+        """(J,) bool: `joints_blocked` by the regions `_felt` this tick (kept
+        per touch pattern, read-only: a trial meets a few hundred)."""
+        felt = self._felt(context)
+        key = felt.tobytes()
+        blocked = self._blocked_cache.get(key)
+        if blocked is None:
+            if len(self._blocked_cache) >= 4096:
+                self._blocked_cache.clear()
+            blocked = joints_blocked(felt, self._hand.joint_region_mask)
+            blocked.flags.writeable = False
+            self._blocked_cache[key] = blocked
+        return blocked
 
     def _collided(self, context) -> bool:
         return bool(np.any(self._force.Eval(context) > GUARD_FORCE))

@@ -25,7 +25,8 @@ def damped_least_squares(jacobian: np.ndarray, task_rate: np.ndarray,
     move two contacts apart) the rates stay bounded; a quarter of pinv's cost.
     """
     rows = jacobian.shape[0]
-    gram = jacobian @ jacobian.T + (damping ** 2) * np.eye(rows)
+    gram = jacobian @ jacobian.T
+    gram.flat[::rows + 1] += damping ** 2  # + lambda^2 I, without making I
     return jacobian.T @ np.linalg.solve(gram, task_rate)
 
 
@@ -42,6 +43,7 @@ class ActuatedKinematics:
     def __init__(self, plant: MultibodyPlant, robot, coupling):
         self.plant = plant
         self.robot = robot
+        self._world_frame = plant.world_frame()
         self.actuated_joints = []
         for i in plant.GetJointActuatorIndices(robot):
             self.actuated_joints.append(plant.get_joint_actuator(i).joint())
@@ -76,9 +78,9 @@ class ActuatedKinematics:
     def points_jacobian(self, context, body_frame, p_BQ: np.ndarray) -> np.ndarray:
         """J (3k x num_actuated) of k points (rows of p_BQ) fixed on one body,
         in the world, rows [x0, y0, z0, x1, ...]: one Drake call for all."""
+        world = self._world_frame
         J_v = self.plant.CalcJacobianTranslationalVelocity(
-            context, JacobianWrtVariable.kV, body_frame, np.asarray(p_BQ).T,
-            self.plant.world_frame(), self.plant.world_frame())
+            context, JacobianWrtVariable.kV, body_frame, np.asarray(p_BQ).T, world, world)
         return J_v @ self.C
 
     def frame_jacobian(self, context, frame) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -206,6 +207,7 @@ class ProbeLogger(LeafSystem):
         if position_limits is not None:
             lower, upper = (np.asarray(v, dtype=float) for v in position_limits)
             self._limits = (lower, upper)
+            self._limit_lists = (lower.tolist(), upper.tolist())
             self._robot_state = self.DeclareVectorInputPort("robot_state", 2 * len(lower))
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
         # (id_A, id_B) -> () or (box id, half extents, cylinder id, radius, length)
@@ -251,17 +253,20 @@ class ProbeLogger(LeafSystem):
                 # A new deepest: a robot box against the cylinder is measured
                 # exactly (`box_in_cylinder_depth`); other pairs as reported.
                 depth = max(depth, self._pair_depth(query, pair))
-        untracked = max(log.running_untracked,
-                        int(round(self._untracked.Eval(context)[0])))
+        # (Counts, carried as exact floats: int() reads them; numpy's round
+        # costs more than the rest of the line.)
+        untracked = max(log.running_untracked, int(self._untracked.Eval(context)[0]))
         margin = log.min_limit_margin
         if self._limits is not None:
             # Joint limits are watched at every update too: SAP's limit
             # constraints are compliant, and a jolted light joint can pass
             # its limit for a step or two (sampling between chunks missed it).
-            lower, upper = self._limits
-            q = self._robot_state.Eval(context)[:len(lower)]
-            margin = min(margin, float(np.min(np.minimum(q - lower, upper - q))))
-        done = int(round(self._probes_done.Eval(context)[0]))
+            # (Plain floats: numpy's reductions on 20 numbers cost more.)
+            lower, upper = self._limit_lists
+            q = self._robot_state.Eval(context)[:len(lower)].tolist()
+            margin = min(margin, min(map(operator.sub, q, lower)),
+                         min(map(operator.sub, upper, q)))
+        done = int(self._probes_done.Eval(context)[0])
         if done > len(log.rows):
             snapshot = self._last_probe.Eval(context)
             row = probe_row(snapshot, self._spaces[snapshot.space_index], depth, untracked,

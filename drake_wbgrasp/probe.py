@@ -102,9 +102,6 @@ class ControllerState:
         corners_sensed: (R, 8, 3) every tactile region's corners at
             sensing, world, m.
         approach_travel: how far the palm has approached so far, m.
-        desired: the desired state sent to the plant, [qa_command, the
-            commanded joint rates (rad/s, fed forward as the desired
-            velocity)] (None until the first tick: then qa_command at rest).
         best_error: the smallest largest-point error of this DISPLACE so
             far, m, and best_time when it was reached, s (stall detection).
     """
@@ -126,7 +123,6 @@ class ControllerState:
     approach_travel: float = 0.0
     pads_sensed: np.ndarray | None = None
     corners_sensed: np.ndarray | None = None
-    desired: np.ndarray | None = None
     best_error: float = float("inf")
     best_time: float = 0.0
 
@@ -226,7 +222,9 @@ def ramped_return_rate(qa_command: np.ndarray, return_goal: np.ndarray, base_rat
     to `base_rate` (the rate whose tick travel the slow zone is sized for),
     so the return arrives slowly however far it came. `ramp_time` 0: the
     base rate throughout."""
-    base_rate = np.broadcast_to(np.asarray(base_rate, dtype=float), qa_command.shape)
+    base_rate = np.asarray(base_rate, dtype=float)
+    if base_rate.shape != qa_command.shape:
+        base_rate = np.broadcast_to(base_rate, qa_command.shape)
     if ramp_time <= 0.0:
         return base_rate
     remaining = np.abs(return_goal - qa_command)

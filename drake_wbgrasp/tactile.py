@@ -97,20 +97,23 @@ class TactileSensor(LeafSystem):
             info = results.hydroelastic_contact_info(k)
             surface = info.contact_surface()
             # Drake's face normals point out of geometry N into M: sign +1
-            # when the region is N (robot into object), -1 when it is M.
-            id_n = surface.id_N()
-            index = tracked.get(id_n)
+            # when the region is N (robot into object), -1 when it is M. M
+            # is looked up first: it is the robot's box in most contacts
+            # (the lesser id), and robot-robot pairs are filtered out, so
+            # at most one of the two is a region.
+            id_m = surface.id_M()
+            index = tracked.get(id_m)
             if index is None:
-                id_m = surface.id_M()
-                index = tracked.get(id_m)
+                id_n = surface.id_N()
+                index = tracked.get(id_n)
                 if index is None:
                     if id_m in robot or id_n in robot:
                         untracked += 1
                     continue
-                sign = -1.0
-            else:
                 sign = 1.0
-            fx, fy, fz = info.F_Ac_W().translational()
+            else:
+                sign = -1.0
+            fx, fy, fz = info.F_Ac_W().translational().tolist()  # Python floats
             surfaces[index] += 1
             force[index] += math.sqrt(fx * fx + fy * fy + fz * fz)
             members.append((index, sign, k))
@@ -159,7 +162,7 @@ class TactileSensor(LeafSystem):
         output.SetFromVector(summed.reshape(-1))
 
     def _calc_untracked(self, context, output):
-        output.SetFromVector([float(self._get_summary(context).untracked)])
+        output.SetAtIndex(0, float(self._get_summary(context).untracked))
 
     def read(self, context) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Helper for tests and notebooks: region -> (position, normal) in contact."""

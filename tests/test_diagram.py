@@ -421,3 +421,84 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
         np.testing.assert_allclose(np.abs(qa - sensed)[closing][wide], rate_open[wide] * dt)
     finally:
         controller._config = config
+
+
+def test_state_output_ports_follow_the_controller_state(monkeypatch):
+    """desired_state and probes_done are state output ports (no Python call per plant
+    step): at every step of a real trial they hold the state's command, its rate over the
+    tick (zero on a change of phase) and its probe count."""
+    from pydrake.systems.framework import EventStatus
+
+    import drake_wbgrasp.trial as trial_module
+
+    seen = []
+
+    class Recording(trial_module.Simulator):
+        def __init__(self, diagram, context):
+            super().__init__(diagram, context)
+            controller = diagram.GetSubsystemByName("grasp_controller")
+            cc = controller.GetMyContextFromRoot(context)
+            desired = controller.GetOutputPort("desired_state")
+            probes = controller.GetOutputPort("probes_done")
+
+            def record(root):
+                seen.append((controller._state(cc), desired.Eval(cc).copy(),
+                             probes.Eval(cc)[0]))
+                return EventStatus.Succeeded()
+
+            self.set_monitor(record)
+
+    monkeypatch.setattr(trial_module, "Simulator", Recording)
+    runner = TrialRunner(load_scenario(text="experiment: {trials: 1, probes: 2, switch_probe: 1}"))
+    result = runner.run("palmar", 0)
+    assert result.status == "ok", result.message
+    period = runner.scenario.controller.period
+    na = runner.diagram("palmar").kinematics.num_actuated
+    assert {s.probes_done for s, _, _ in seen} >= {0, 1, 2}
+    changes = moves = 0
+    for (before, _, _), (after, desired, probes) in itertools.pairwise(seen):
+        assert probes == after.probes_done
+        np.testing.assert_array_equal(desired[:na], after.qa_command)
+        if after is before:  # no tick in between (the monitor also runs at publishes)
+            continue
+        if after.mode != before.mode:
+            changes += 1
+            np.testing.assert_array_equal(desired[na:], 0.0)
+        else:
+            np.testing.assert_allclose(desired[na:],
+                                       (after.qa_command - before.qa_command) / period)
+            moves += bool(np.any(desired[na:] != 0.0))
+    assert changes >= 5 and moves > 50  # two probes: six changes of phase
+
+
+def test_shared_levers_are_worked_out_once_per_set(dut):
+    """The joints returning together share each corner's lever (1 / how many move it) and
+    the base rate follows from the longest share; each set's arrays are kept, read-only,
+    and the same set gets the same arrays back; the kept sets stay bounded."""
+    controller, hand = dut.controller, dut.hand
+    config = controller._config
+    closing = np.flatnonzero(hand.closing_direction != 0)
+    controller._shared_cache.clear()
+    levers = controller._corner_levers
+    rng = np.random.default_rng(0)
+    sets = [np.zeros(len(hand.closing_direction), dtype=bool) for _ in range(4)]
+    for returning in sets[1:]:
+        returning[rng.choice(closing, size=6, replace=False)] = True
+    for returning in sets:
+        shared, base = controller._shared_levers(returning)
+        moving = returning[:, None, None] & (levers > 0)
+        expected = levers * np.maximum(moving.sum(axis=0), 1)[None]
+        np.testing.assert_array_equal(shared, expected)
+        longest = expected.max(axis=(1, 2))
+        np.testing.assert_array_equal(base, np.where(
+            longest > 0, np.minimum(controller._return_max_rate,
+                                    config.finger_return_tip_speed / np.maximum(longest, 1e-9)),
+            controller._return_rate))
+        assert not shared.flags.writeable and not base.flags.writeable
+        again = controller._shared_levers(returning.copy())
+        assert again[0] is shared and again[1] is base
+    assert len(controller._shared_cache) == len({s.tobytes() for s in sets})
+    for k in range(600):
+        controller._shared_levers(np.array([bool(k >> b & 1) for b in range(
+            len(hand.closing_direction))]))
+    assert len(controller._shared_cache) <= 512
