@@ -438,8 +438,10 @@ class GraspController(LeafSystem):
         else:
             rate = (new.qa_command - s.qa_command) / self._config.period
         state.get_mutable_abstract_state(self._state_index).set_value(new)
-        state.get_mutable_discrete_state(self._desired_index).SetFromVector(
-            np.concatenate([new.qa_command, rate]))
+        desired = state.get_mutable_discrete_state(self._desired_index).get_mutable_value()
+        na = len(rate)
+        desired[:na] = new.qa_command
+        desired[na:] = rate
         if new.probes_done != s.probes_done:
             state.get_mutable_discrete_state(self._probes_index).SetFromVector(
                 [new.probes_done])

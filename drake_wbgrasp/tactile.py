@@ -113,7 +113,8 @@ class TactileSensor(LeafSystem):
                 sign = 1.0
             else:
                 sign = -1.0
-            fx, fy, fz = info.F_Ac_W().translational().tolist()  # Python floats
+            # [torque; force] in one call, as Python floats.
+            _, _, _, fx, fy, fz = info.F_Ac_W().get_coeffs().tolist()
             surfaces[index] += 1
             force[index] += math.sqrt(fx * fx + fy * fy + fz * fz)
             members.append((index, sign, k))
