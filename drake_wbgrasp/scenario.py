@@ -37,7 +37,8 @@ def _default_plant_config() -> MultibodyPlantConfig:
     # ring fingertip 3.22 mm in after a 6 mm step of the return, and the
     # palm cup 0.025 rad past its open limit when the lift opened every
     # joint at once (see finger_open_ramp_time, finger_open_margin). The
-    # full run: 5 min 23 s against 8 min 1 s. Earlier, 5 ms against 2.5 ms
+    # full run: 5 min 23 s against 8 min 1 s (4 min 59 s after the Python
+    # cut that followed, the same results). Earlier, 5 ms against 2.5 ms
     # (proximal-distal trials 0 and 5, 20 probes): per-probe net force
     # within 0.12 and 0.60 N at worst, penetration 0.96 vs 0.89 and 1.24 vs
     # 1.21 mm.
