@@ -203,11 +203,11 @@ class ProbeLogger(LeafSystem):
         self._query = self.DeclareAbstractInputPort(
             "query_object", AbstractValue.Make(QueryObject()))
         self._untracked = self.DeclareVectorInputPort("untracked_contacts", 1)
+        # (lower, upper) as plain floats, or None when limits are not watched.
         self._limits = None
         if position_limits is not None:
             lower, upper = (np.asarray(v, dtype=float) for v in position_limits)
-            self._limits = (lower, upper)
-            self._limit_lists = (lower.tolist(), upper.tolist())
+            self._limits = (lower.tolist(), upper.tolist())
             self._robot_state = self.DeclareVectorInputPort("robot_state", 2 * len(lower))
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
         # (id_A, id_B) -> () or (box id, half extents, cylinder id, radius, length)
@@ -262,7 +262,7 @@ class ProbeLogger(LeafSystem):
             # constraints are compliant, and a jolted light joint can pass
             # its limit for a step or two (sampling between chunks missed it).
             # (Plain floats: numpy's reductions on 20 numbers cost more.)
-            lower, upper = self._limit_lists
+            lower, upper = self._limits
             q = self._robot_state.Eval(context)[:len(lower)].tolist()
             margin = min(margin, min(map(operator.sub, q, lower)),
                          min(map(operator.sub, upper, q)))

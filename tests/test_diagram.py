@@ -91,29 +91,37 @@ def test_a_short_trial_logs_every_probe_with_the_schedule():
     assert result.physics["min_joint_limit_margin_rad"] > -0.02
 
 
-def test_hand_opens_on_during_a_palmar_displacement_only(monkeypatch):
-    """After a palmar probe the displacement starts before the hand is open and the hand
-    opens on during it, ending open; after a thumb-fingers probe (whose displacement moves
-    the hand) the lift ends only once the hand is open. Read from the controller's state at
-    every plant step of a real trial."""
-    import drake_wbgrasp.trial as trial_module
-    from drake_wbgrasp.probe import Mode
+def _run_recording(monkeypatch, scenario_text: str, experiment: str, recorder):
+    """Runs trial 0 of `experiment` with a monitor at every simulator step:
+    recorder(controller, controller_context) gives the callable the monitor
+    calls. Returns (runner, result)."""
+    from pydrake.systems.framework import EventStatus
 
-    states = []
+    import drake_wbgrasp.trial as trial_module
 
     class Recording(trial_module.Simulator):
         def __init__(self, diagram, context):
             super().__init__(diagram, context)
             controller = diagram.GetSubsystemByName("grasp_controller")
-            controller_context = controller.GetMyContextFromRoot(context)
-            self.set_monitor(lambda root: states.append(controller._state(controller_context))
-                             or EventStatus.Succeeded())
-
-    from pydrake.systems.framework import EventStatus
+            record = recorder(controller, controller.GetMyContextFromRoot(context))
+            self.set_monitor(lambda root: record() or EventStatus.Succeeded())
 
     monkeypatch.setattr(trial_module, "Simulator", Recording)
-    runner = TrialRunner(load_scenario(text="experiment: {trials: 1, probes: 4, switch_probe: 2}"))
-    result = runner.run("proximal-distal", 0)
+    runner = TrialRunner(load_scenario(text=scenario_text))
+    return runner, runner.run(experiment, 0)
+
+
+def test_hand_opens_on_during_a_palmar_displacement_only(monkeypatch):
+    """After a palmar probe the displacement starts before the hand is open and the hand
+    opens on during it, ending open; after a thumb-fingers probe (whose displacement moves
+    the hand) the lift ends only once the hand is open. Read from the controller's state at
+    every plant step of a real trial."""
+    from drake_wbgrasp.probe import Mode
+
+    states = []
+    runner, result = _run_recording(
+        monkeypatch, "experiment: {trials: 1, probes: 4, switch_probe: 2}", "proximal-distal",
+        lambda controller, cc: lambda: states.append(controller._state(cc)))
     assert result.status == "ok", result.message
     closing = runner.diagram("proximal-distal").hand.closing_direction != 0
 
@@ -427,30 +435,16 @@ def test_state_output_ports_follow_the_controller_state(monkeypatch):
     """desired_state and probes_done are state output ports (no Python call per plant
     step): at every step of a real trial they hold the state's command, its rate over the
     tick (zero on a change of phase) and its probe count."""
-    from pydrake.systems.framework import EventStatus
-
-    import drake_wbgrasp.trial as trial_module
-
     seen = []
 
-    class Recording(trial_module.Simulator):
-        def __init__(self, diagram, context):
-            super().__init__(diagram, context)
-            controller = diagram.GetSubsystemByName("grasp_controller")
-            cc = controller.GetMyContextFromRoot(context)
-            desired = controller.GetOutputPort("desired_state")
-            probes = controller.GetOutputPort("probes_done")
+    def recorder(controller, cc):
+        desired = controller.GetOutputPort("desired_state")
+        probes = controller.GetOutputPort("probes_done")
+        return lambda: seen.append((controller._state(cc), desired.Eval(cc).copy(),
+                                    probes.Eval(cc)[0]))
 
-            def record(root):
-                seen.append((controller._state(cc), desired.Eval(cc).copy(),
-                             probes.Eval(cc)[0]))
-                return EventStatus.Succeeded()
-
-            self.set_monitor(record)
-
-    monkeypatch.setattr(trial_module, "Simulator", Recording)
-    runner = TrialRunner(load_scenario(text="experiment: {trials: 1, probes: 2, switch_probe: 1}"))
-    result = runner.run("palmar", 0)
+    runner, result = _run_recording(
+        monkeypatch, "experiment: {trials: 1, probes: 2, switch_probe: 1}", "palmar", recorder)
     assert result.status == "ok", result.message
     period = runner.scenario.controller.period
     na = runner.diagram("palmar").kinematics.num_actuated
