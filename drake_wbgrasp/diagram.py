@@ -9,7 +9,8 @@ import dataclasses
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from drake_wbgrasp.controller import GraspController, HandDescription
+from drake_wbgrasp.controller import GraspController
+from drake_wbgrasp.hand_model import HandDescription
 from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf
 from drake_wbgrasp.logger import ProbeLogger
 from drake_wbgrasp.opposition import (
@@ -21,6 +22,7 @@ from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import (
     ARM_JOINTS,
     CLOSING_DIRECTION,
+    DIGITS,
     HAND_PRESHAPE,
     PALM_BODY,
     PALM_PADS,
@@ -61,14 +63,16 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
     region_body_index = tuple(int(plant.GetBodyByName(scene.region_body[r]).index())
                               for r in TACTILE_REGIONS)
     palm = plant.GetBodyByName(PALM_BODY)
-    pad_points = []
+    pad_points, pad_faces = [], []
     for pad in PALM_PADS:
         geometry = scene.region_geometry[pad]
         if scene.region_body[pad] != PALM_BODY:
             raise ValueError(f"tactile region {pad!r}: must be on body {PALM_BODY!r}")
         X_BG = inspector.GetPoseInFrame(geometry)
-        half = inspector.GetShape(geometry).size()[2] / 2
-        pad_points.append(X_BG.multiply(np.array([0.0, 0.0, half])))
+        hx, hy, hz = np.asarray(inspector.GetShape(geometry).size()) / 2
+        pad_points.append(X_BG.multiply(np.array([0.0, 0.0, hz])))
+        pad_faces.append(X_BG.multiply(np.array(
+            [[sx * hx, sy * hy, hz] for sx in (-1, 1) for sy in (-1, 1)]).T).T)
     corners = []
     for region in TACTILE_REGIONS:
         geometry = scene.region_geometry[region]
@@ -87,11 +91,22 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
         palm_body_index=int(palm.index()),
         palm_pads=(TACTILE_REGIONS.index(PALM_PADS[0]), TACTILE_REGIONS.index(PALM_PADS[1])),
         palm_pad_points=np.array(pad_points),
+        palm_pad_faces=np.array(pad_faces),
+        palm_grasp_pose=_palm_grasp_pose(plant),
         arm_mask=np.array([n in ARM_JOINTS for n in names]),
         closing_direction=np.array([CLOSING_DIRECTION.get(n, 0.0) for n in names]),
         joint_region_mask=mask,
         region_corners=tuple(corners),
+        digits=tuple((tuple(names.index(j) for j in joints), TACTILE_REGIONS.index(tip))
+                     for joints, tip in DIGITS.values()),
     )
+
+
+def _palm_grasp_pose(plant) -> np.ndarray:
+    """X_PG of the model's `palm_grasp` frame (the palm frame if absent)."""
+    if not plant.HasFrameNamed("palm_grasp"):
+        return np.eye(4)
+    return plant.GetFrameByName("palm_grasp").GetFixedPoseInBodyFrame().GetAsMatrix4()
 
 
 def experiment_schedule(scenario: Scenario, experiment: str,

@@ -10,7 +10,7 @@ Conventions (all functions):
   * ``normals`` is a ``(k, 3)`` array of unit contact normals n_i in the world
     frame. n_i is the direction of the unit force the robot applies ON the
     object, so it points into the object. [paper §3] each contact applies a
-    unit force along its sensed normal (DESIGN §2.1 on reading "tangential").
+    unit force along its sensed normal (docs/method.md on reading "tangential").
     Normals are used as given; callers pass unit vectors.
   * Jacobians are ``(3, 3k)``: column block i is the derivative with respect to
     x_i; the generalised contact position is x = (x_1, ..., x_k) stacked.
@@ -18,6 +18,8 @@ Conventions (all functions):
 Monogram-style names are not used here because every quantity is in the world
 frame W; the functions work on plain contact sets.
 """
+
+import dataclasses
 
 import numpy as np
 
@@ -130,7 +132,7 @@ def net_moment(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
 
     [ours, after Platt et al. T-RO 2010] the object's centre is unknown to the
     controller, so the moment is taken about the centroid x̄ of the contacts
-    given (DESIGN §2.2). Eq. 2 uses ε_m = mᵀm.
+    given (docs/method.md). Eq. 2 uses ε_m = mᵀm.
 
     Args:
         positions: Contact positions, ``(k, 3)``, metres.
@@ -191,7 +193,7 @@ def force_jacobian(normals: np.ndarray, assumed_radius: float) -> np.ndarray:
 
     The object's geometry is unknown, so each contact's normal is modelled as
     that of a sphere of radius R touching the object at the contact
-    ([ours, after T-RO 2010], DESIGN §2.3): ∂n_i/∂x_i = −P_i / R. With the
+    ([ours, after T-RO 2010], docs/method.md): ∂n_i/∂x_i = −P_i / R. With the
     normal pointing into the object, sliding a contact by a tangent vector t
     turns its normal by −t/R. Hence J_f = [−P_1/R ... −P_k/R].
 
@@ -223,13 +225,13 @@ def moment_jacobian(positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Jacobian of the net moment with the normals held fixed.
 
     [ours] The surface is treated as locally flat, so moving a contact does not
-    change its normal (DESIGN §2.3). Differentiating
+    change its normal (docs/method.md). Differentiating
     m = Σ x_i × n_i − x̄ × f with x̄ = Σ x_i / k gives, exactly,
 
         ∂m/∂x_i = −[n_i]× + [f]× / k,
 
     the second term coming from the centroid moving with the contact. When the
-    net force f is zero this reduces to DESIGN's −[n_i]× (the moment is then
+    net force f is zero this reduces to the plain −[n_i]× (the moment is then
     independent of the reference point).
 
     Args:
@@ -270,82 +272,163 @@ def force_nullspace_projector(
     return np.eye(jacobian.shape[1]) - pseudoinverse @ jacobian
 
 
-def combined_gradient(
+def grasp_error(positions: np.ndarray, normals: np.ndarray, moment_length: float) -> float:
+    """The combined error ε = ε_f + ε_m / L² (eqs. 1-2 made commensurate).
+
+    ε_f is in force², ε_m in (force × length)²; adding them needs a length L
+    (docs/method.md, "Units"). The paper's Robonaut model measured lengths in
+    inches, which amounts to L = 0.0254 m; the project's default is the
+    assumed radius R of the local-sphere model (see `regrasp_step`).
+
+    Args:
+        positions: Contact positions, ``(k, 3)``, metres.
+        normals: Unit contact normals, ``(k, 3)``.
+        moment_length: L, metres, > 0.
+
+    Returns:
+        ε, squared force units.
+    """
+    _check_length("moment_length", moment_length)
+    return force_error(normals) + moment_error(positions, normals) / moment_length**2
+
+
+def _check_length(field: str, value: float) -> None:
+    if not value > 0.0:
+        raise ValueError(f"{field}: {value} is not allowed; expected > 0 m")
+
+
+def gradient_terms(
     positions: np.ndarray,
     normals: np.ndarray,
     assumed_radius: float,
-    *,
-    use_moment: bool = True,
-) -> np.ndarray:
-    """Gradient of "moment subject to force" (eq. 3), per contact.
+    moment_length: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The two terms of the gradient of "moment subject to force" (eq. 3).
 
     [paper §3.2] the moment law is projected into the nullspace of the force
     law. Eq. 3 as printed multiplies a 3×3 projector into a 1×3k row; the
-    consistent reading (DESIGN §2.3) is
+    consistent reading (docs/method.md) is
 
-        g = J_fᵀ f + N_f J_mᵀ m,   N_f = I₃ₖ − J_f^# J_f.
+        g = J_fᵀ f + N_f J_mᵀ m / L²,   N_f = I₃ₖ − J_f^# J_f,
 
-    [ours] The factor 2 of ∂(fᵀf)/∂x = 2 J_fᵀ f (and of the moment term) is
-    dropped: it is absorbed in the step size.
+    the gradient of ε_f + ε_m / L² with the moment's part restricted to the
+    nullspace of J_f. [ours] The factor 2 of ∂(fᵀf)/∂x = 2 J_fᵀ f (and of
+    the moment term) is dropped: it is absorbed in the step size.
 
     Args:
         positions: Contact positions, ``(k, 3)``, metres.
         normals: Unit contact normals, ``(k, 3)``.
         assumed_radius: R of the local-sphere model, metres, > 0.
+        moment_length: L of the combined error, metres, > 0.
+
+    Returns:
+        ``(force_term, moment_term)``, each ``(k, 3)``; row i is the part of
+        the gradient with respect to x_i (force²/m).
+    """
+    positions, normals = _as_contacts(positions, normals)
+    _check_length("moment_length", moment_length)
+    count = normals.shape[0]
+    if count == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    force_jac = force_jacobian(normals, assumed_radius)
+    force_term = force_jac.T @ net_force(normals)
+    nullspace = force_nullspace_projector(normals, assumed_radius)
+    moment_jac = moment_jacobian(positions, normals)
+    moment_term = nullspace @ (moment_jac.T @ net_moment(positions, normals)) / moment_length**2
+    return force_term.reshape(count, 3), moment_term.reshape(count, 3)
+
+
+def combined_gradient(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    assumed_radius: float,
+    *,
+    moment_length: float,
+    use_moment: bool = True,
+) -> np.ndarray:
+    """Gradient of "moment subject to force" (eq. 3), per contact.
+
+    The sum of `gradient_terms` (or its force term alone).
+
+    Args:
+        positions: Contact positions, ``(k, 3)``, metres.
+        normals: Unit contact normals, ``(k, 3)``.
+        assumed_radius: R of the local-sphere model, metres, > 0.
+        moment_length: L of the combined error, metres, > 0.
         use_moment: If False, return the force term J_fᵀ f alone.
 
     Returns:
         g, ``(k, 3)``; row i is the gradient with respect to x_i.
     """
-    positions, normals = _as_contacts(positions, normals)
-    count = normals.shape[0]
-    if count == 0:
-        return np.zeros((0, 3))
-    force_jac = force_jacobian(normals, assumed_radius)
-    gradient = force_jac.T @ net_force(normals)
-    if use_moment:
-        nullspace = force_nullspace_projector(normals, assumed_radius)
-        moment_jac = moment_jacobian(positions, normals)
-        gradient = gradient + nullspace @ (
-            moment_jac.T @ net_moment(positions, normals)
-        )
-    return gradient.reshape(count, 3)
+    force_term, moment_term = gradient_terms(positions, normals, assumed_radius,
+                                             moment_length)
+    return force_term + moment_term if use_moment else force_term
 
 
-def contact_displacements(
+@dataclasses.dataclass(frozen=True)
+class RegraspStep:
+    """One regrasp step and what it is made of.
+
+    Attributes:
+        displacements: ``(k, 3)`` δx_i, metres (after the cap).
+        force_part: ``(k, 3)`` the force law's part of δx before the cap, m.
+        moment_part: ``(k, 3)`` the moment law's part before the cap, m.
+        capped: whether the cap shortened the step.
+    """
+
+    displacements: np.ndarray
+    force_part: np.ndarray
+    moment_part: np.ndarray
+    capped: bool
+
+    @property
+    def moment_share(self) -> float:
+        """‖moment part‖ / (‖force part‖ + ‖moment part‖), in [0, 1]; 0 for
+        a zero step."""
+        force, moment = np.linalg.norm(self.force_part), np.linalg.norm(self.moment_part)
+        total = force + moment
+        return float(moment / total) if total > 0.0 else 0.0
+
+
+def regrasp_step(
     positions: np.ndarray,
     normals: np.ndarray,
     *,
     step_size: float,
     max_step: float,
     assumed_radius: float,
+    moment_length: float,
     use_moment: bool = True,
-) -> np.ndarray:
-    """Regrasp displacement of each contact, δx_i = −α P_i g_i, capped.
+) -> RegraspStep:
+    """Regrasp displacement of each contact, δx_i = −γ R² P_i g_i, capped.
 
     [paper §3] the controller displaces the contacts "by a small amount in the
-    direction of the negative error gradient". [ours] Displacements are 2-D:
-    each is projected onto its contact's tangent plane (the contact slides over
-    the surface; lift-off and re-acquisition handle the normal direction), then
-    capped to a norm of ``max_step`` (DESIGN §2.3). The tangent projection
-    keeps a moment step in the nullspace of J_f, since J_f P = J_f blockwise.
-    The cap is applied contact by contact; when it binds for some contacts
-    and not others the step's direction changes, so a capped step may leave
-    J_f's nullspace (its force part stays a descent direction contact by
-    contact).
+    direction of the negative error gradient". [ours] The step is measured
+    against the model's own curvature: on the local sphere of radius R the
+    force error's curvature for one contact is 1/R² (J_f,iᵀ J_f,i = P_i / R²)
+    and the moment error's, divided by L², is 1/L² (J_m,iᵀ J_m,i = P_i); with
+    L = R both laws have the curvature 1/R², so α = γ R² makes γ
+    (`step_size`, dimensionless) the fraction of a per-contact Newton step
+    each law takes (docs/method.md, "Step"). Displacements are 2-D: each is
+    projected onto its contact's tangent plane (lift-off and re-acquisition
+    handle the normal direction); the tangent projection keeps the moment
+    part in the nullspace of J_f, since J_f P = J_f blockwise. The cap is a
+    safety bound: when some contact would move farther than ``max_step`` the
+    whole step is scaled down, so its direction (and the moment part's
+    nullspace property) is kept.
 
     Args:
         positions: Contact positions, ``(k, 3)``, metres.
         normals: Unit contact normals, ``(k, 3)``.
-        step_size: α, metres per unit gradient (gradient units are force²/m
-            for the force term), ≥ 0.
+        step_size: γ, the fraction of the per-contact Newton step, ≥ 0.
         max_step: Largest displacement of any one contact, metres, ≥ 0.
         assumed_radius: R of the local-sphere model, metres, > 0.
+        moment_length: L of the combined error, metres, > 0.
         use_moment: If False, descend the force error alone.
 
     Returns:
-        δx, ``(k, 3)``, metres. All zeros for fewer than two contacts: a single
-        contact has nothing to oppose.
+        The step; all zeros for fewer than two contacts (a single contact
+        has nothing to oppose).
 
     Raises:
         ValueError: If ``step_size`` or ``max_step`` is negative.
@@ -357,17 +440,31 @@ def contact_displacements(
     positions, normals = _as_contacts(positions, normals)
     count = normals.shape[0]
     if count < 2:
-        return np.zeros((count, 3))
-    gradient = combined_gradient(
-        positions, normals, assumed_radius, use_moment=use_moment
-    )
-    displacements = -step_size * np.einsum(
-        "kij,kj->ki", tangent_projectors(normals), gradient
-    )
-    lengths = np.linalg.norm(displacements, axis=1)
-    too_long = lengths > max_step
-    displacements[too_long] *= (max_step / lengths[too_long])[:, np.newaxis]
-    return displacements
+        zeros = np.zeros((count, 3))
+        return RegraspStep(zeros, zeros, zeros, False)
+    force_term, moment_term = gradient_terms(positions, normals, assumed_radius,
+                                             moment_length)
+    if not use_moment:
+        moment_term = np.zeros_like(moment_term)
+    projectors = tangent_projectors(normals)
+    alpha = step_size * assumed_radius**2
+    force_part = -alpha * np.einsum("kij,kj->ki", projectors, force_term)
+    moment_part = -alpha * np.einsum("kij,kj->ki", projectors, moment_term)
+    displacements = force_part + moment_part
+    longest = float(np.linalg.norm(displacements, axis=1).max())
+    capped = longest > max_step
+    if capped:
+        displacements = displacements * (max_step / longest)
+    return RegraspStep(displacements, force_part, moment_part, capped)
+
+
+def contact_displacements(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    **step_options,
+) -> np.ndarray:
+    """The displacements of `regrasp_step` alone, ``(k, 3)``, metres."""
+    return regrasp_step(positions, normals, **step_options).displacements
 
 
 def virtual_finger(

@@ -142,7 +142,12 @@ def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: 
     net_moment_all over every region in touch, n_contacts, contacts (names
     of every region in touch, joined by ';'),
     space_net_force and space_net_moment over the active space's virtual
-    fingers, error (the active space's f'f + m'm), sim_time (s),
+    fingers, error (the active space's f'f + m'm / L^2), complete (1 when
+    every virtual finger of the space was in touch), missing (the space's
+    regions not in touch), attempts (re-acquisitions before this sensing),
+    decision, step_scale, step_length (m), capped and moment_share of the
+    search's step, best_probe and best_error (the search's best so far),
+    sim_time (s),
     max_penetration (m) and untracked_contacts (contacts on non-tactile robot
     geometry) over the probe, max_contact_force (N).
     """
@@ -165,7 +170,17 @@ def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: 
         "contacts": ";".join(snapshot.regions),
         "space_net_force": float(np.linalg.norm(fs)),
         "space_net_moment": float(np.linalg.norm(ms)),
-        "error": float(fs @ fs + ms @ ms),
+        "error": float(snapshot.space_error),
+        "complete": int(snapshot.complete),
+        "missing": ";".join(snapshot.missing),
+        "attempts": int(snapshot.attempts),
+        "decision": snapshot.decision,
+        "step_scale": float(snapshot.step_scale),
+        "step_length": float(snapshot.step_length),
+        "capped": int(snapshot.capped),
+        "moment_share": float(snapshot.moment_share),
+        "best_probe": int(snapshot.best_probe),
+        "best_error": float(snapshot.best_error),
         "sim_time": float(snapshot.time),
         "max_penetration": float(max_penetration),
         "untracked_contacts": int(untracked_contacts),

@@ -46,12 +46,19 @@ class OppositionSpace:
             this space's contacts.
         move_hand: Whether the controller may move the hand's joints (fingers,
             thumb, palm cup) to displace this space's contacts.
+        regrasp_noise: the re-grasp noise of this space's error, N^2: a
+            probe whose error exceeds the best grasp's by more than this is
+            a rise (the search goes back to the best grasp with a smaller
+            step). Measured as the 95th percentile of the change of the
+            error between successive probes when the grasp is probed again
+            without moving (docs/method.md, "Steps that converge").
     """
 
     name: str = ""
     virtual_fingers: list[VirtualFinger] = dataclasses.field(default_factory=list)
     move_arm: bool = True
     move_hand: bool = True
+    regrasp_noise: float = 0.0
 
     def regions(self) -> list[str]:
         """Returns every member region of the space, VF by VF, in order."""
@@ -70,6 +77,8 @@ PALMAR = OppositionSpace(
     ],
     move_arm=True,
     move_hand=False,
+    # Measured: seed 0, trials 0-11, 10 probes at step_size 0 (107 pairs).
+    regrasp_noise=0.033,
 )
 
 # [paper §5.2, Fig. 2a] Thumb-fingers opposition: VF1 is the thumb tip with the
@@ -92,6 +101,9 @@ THUMB_FINGERS = OppositionSpace(
     ],
     move_arm=True,
     move_hand=True,
+    # Measured as for PALMAR (108 pairs): the fingertips' contacts vary
+    # from probe to probe more than the rigid palm's.
+    regrasp_noise=0.38,
 )
 
 
@@ -117,6 +129,9 @@ def validate_opposition_space(space: OppositionSpace, known_regions: set[str]) -
             value and what is allowed, if the space has fewer than two VFs, a
             VF has no region, a region is unknown, or a region is in two VFs.
     """
+    if not space.regrasp_noise >= 0.0:
+        raise ValueError(f"OppositionSpace {space.name!r}: regrasp_noise "
+                         f"{space.regrasp_noise!r} is not allowed; expected >= 0 N^2")
     count = len(space.virtual_fingers)
     if count < 2:
         raise ValueError(
@@ -159,7 +174,8 @@ def _fingers_in_contact(
 
     Returns:
         One ``(members_in_contact, x_vf, n_vf)`` per VF with at least one
-        member in contact, in the space's VF order; VFs with none are dropped.
+        member in contact, in the space's VF order; VFs with none are left
+        out (callers that score a grasp check `SpaceProbe.complete`).
     """
     fingers = []
     for finger in space.virtual_fingers:
@@ -173,52 +189,98 @@ def _fingers_in_contact(
     return fingers
 
 
-def space_displacements(
+@dataclasses.dataclass(frozen=True)
+class SpaceProbe:
+    """What one probe senses of an opposition space, and the step it asks.
+
+    Attributes:
+        complete: every virtual finger has at least one member in touch. An
+            incomplete probe is not a grasp of the space: dropping the
+            missing VF would make a lost contact look like a smaller error
+            (docs/method.md, "Complete probes").
+        missing_fingers: names of the VFs with no member in touch.
+        missing_regions: the space's member regions not in touch.
+        force: net force (3,) over the VFs in touch.
+        moment: net moment (3,) about the VFs' centroid.
+        error: ε = fᵀf + mᵀm / L² over the VFs in touch.
+        step: the regrasp step on the VFs (None when incomplete or fewer
+            than two VFs are in touch).
+        displacements: every member region in touch -> its VF's
+            displacement (3,), m (zeros when there is no step).
+    """
+
+    complete: bool
+    missing_fingers: tuple[str, ...]
+    missing_regions: tuple[str, ...]
+    force: np.ndarray
+    moment: np.ndarray
+    error: float
+    step: grasp_math.RegraspStep | None
+    displacements: dict[str, np.ndarray]
+
+
+def evaluate_space(
     space: OppositionSpace,
     sensed: dict[str, tuple[np.ndarray, np.ndarray]],
     *,
     step_size: float,
     max_step: float,
     assumed_radius: float,
-) -> dict[str, np.ndarray]:
-    """Regrasp displacement of each of the space's regions in contact.
+    moment_length: float,
+) -> SpaceProbe:
+    """Wrench, error, completeness and regrasp step of a space at one probe.
 
     [paper §4.1] The controller computes force, moment and displacements on
     the virtual fingers, and "each of the member contacts executes the same
-    displacement" as its VF. A VF with no member in contact is left out of the
-    computation.
+    displacement" as its VF.
 
     Args:
         space: The active opposition space.
         sensed: Maps each tactile region in contact to (position (3,) in m,
             unit normal (3,) into the object), world frame. Regions that are
             not in the space are ignored.
-        step_size: α of ``grasp_math.contact_displacements``.
-        max_step: Largest displacement of a VF, metres.
-        assumed_radius: R of the local-sphere model, metres.
+        step_size, max_step, assumed_radius, moment_length: as in
+            `grasp_math.regrasp_step`.
 
     Returns:
-        Maps every member region of the space that is in contact to its
-        displacement (3,), metres, world frame. All zeros if fewer than two
-        VFs have a member in contact.
+        The space's `SpaceProbe`.
     """
     fingers = _fingers_in_contact(space, sensed)
-    if len(fingers) < 2:
-        return {
-            region: np.zeros(3) for members, _, _ in fingers for region in members
-        }
-    displacements = grasp_math.contact_displacements(
-        np.array([position for _, position, _ in fingers]),
-        np.array([normal for _, _, normal in fingers]),
-        step_size=step_size,
-        max_step=max_step,
-        assumed_radius=assumed_radius,
-    )
-    result = {}
-    for (members, _, _), displacement in zip(fingers, displacements, strict=True):
-        for region in members:
-            result[region] = displacement.copy()
-    return result
+    missing_fingers = tuple(finger.name for finger in space.virtual_fingers
+                            if not any(region in sensed for region in finger.regions))
+    missing_regions = tuple(region for region in space.regions() if region not in sensed)
+    if fingers:
+        positions = np.array([position for _, position, _ in fingers])
+        normals = np.array([normal for _, _, normal in fingers])
+        force = grasp_math.net_force(normals)
+        moment = grasp_math.net_moment(positions, normals)
+    else:
+        force, moment = np.zeros(3), np.zeros(3)
+    error = float(force @ force + moment @ moment / moment_length**2)
+    complete = not missing_fingers
+    step = None
+    displacements = {region: np.zeros(3) for members, _, _ in fingers for region in members}
+    if complete and len(fingers) >= 2:
+        step = grasp_math.regrasp_step(
+            positions, normals, step_size=step_size, max_step=max_step,
+            assumed_radius=assumed_radius, moment_length=moment_length)
+        for (members, _, _), displacement in zip(fingers, step.displacements, strict=True):
+            for region in members:
+                displacements[region] = displacement.copy()
+    return SpaceProbe(complete=complete, missing_fingers=missing_fingers,
+                      missing_regions=missing_regions, force=force, moment=moment,
+                      error=error, step=step, displacements=displacements)
+
+
+def space_displacements(
+    space: OppositionSpace,
+    sensed: dict[str, tuple[np.ndarray, np.ndarray]],
+    **step_options,
+) -> dict[str, np.ndarray]:
+    """The displacements of `evaluate_space` alone: every member region of
+    the space in contact -> its displacement (3,), m; all zeros when the
+    probe is incomplete."""
+    return evaluate_space(space, sensed, **step_options).displacements
 
 
 def space_wrench(

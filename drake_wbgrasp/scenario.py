@@ -116,10 +116,22 @@ class ControllerConfig:
             see README Performance for what the Python systems cost).
         contact_force_threshold: contact force above which a tactile region
             counts as touching ("light contact"), N.
-        step_size: gradient step alpha, m per unit of gradient.
-        max_step: cap on each contact's displacement per probe, m.
+        step_size: gamma, the step as a fraction of the local-sphere
+            model's per-contact Newton step (dimensionless): the gradient
+            step is alpha = gamma R^2 (docs/method.md, "Step").
+        max_step: safety cap on any one virtual finger's displacement per
+            probe, m; the whole step is scaled down when it binds.
         assumed_radius: radius R of the local-sphere model of the unknown
             surface used by the force gradient, m.
+        moment_length: the length L that makes the moment error commensurate
+            with the force error (eps = f'f + m'm / L^2), m; null: the
+            assumed radius R (docs/method.md, "Units").
+        backtrack_shrink: the step's factor at each backtrack, in (0, 1).
+        min_step_scale: the smallest fraction of the full step the search
+            shrinks to, in (0, 1].
+        max_reacquire: how many times a probe lets go and closes again when
+            a virtual finger of the active space has no member in touch,
+            before it is logged incomplete (0: never).
         lift_distance: how far the palm backs off along its normal before a
             displacement, m.
         finger_lift: how far each hand joint opens before a displacement,
@@ -189,9 +201,16 @@ class ControllerConfig:
 
     period: float = 0.01
     contact_force_threshold: float = 0.05
-    step_size: float = 0.01
-    max_step: float = 0.01
+    # [ours] A quarter of the per-contact Newton step of the local-sphere
+    # model; the cap (half the assumed radius: a normal turned by at most
+    # half a radian) is a safety bound. docs/method.md, "Step".
+    step_size: float = 0.25
+    max_step: float = 0.025
     assumed_radius: float = 0.05
+    moment_length: float | None = None
+    backtrack_shrink: float = 0.5
+    min_step_scale: float = 0.125
+    max_reacquire: int = 2
     # [ours] The palm's lift only has to break contact (the pads sink about
     # 1 mm): 6 mm does, with room for a displacement along the surface (a
     # 1 cm move along a 4 cm radius drops the surface away by 1.2 mm). The
@@ -337,7 +356,11 @@ def _check_non_negative(path: str, value) -> None:
 #: return); every other controller field must be positive.
 _CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
                             "finger_open_ramp_time", "finger_open_margin",
-                            "finger_return_clearance")
+                            "finger_return_clearance", "max_reacquire",
+                            "step_size")
+#: Controller fields checked by their own rule below.
+_CONTROLLER_OWN_RULE = ("moment_length", "max_reacquire", "backtrack_shrink",
+                        "min_step_scale")
 
 
 def validate_scenario(scenario: Scenario) -> Scenario:
@@ -350,9 +373,23 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if len(c.rpy_deg) != 3:
         raise ValueError(f"cylinder.rpy_deg: {c.rpy_deg!r}: must be 3 numbers [r, p, y]")
     _check_positive("plant_config.time_step", scenario.plant_config.time_step)
+    controller = scenario.controller
     for f in dataclasses.fields(ControllerConfig):
+        if f.name in _CONTROLLER_OWN_RULE:
+            continue
         check = _check_non_negative if f.name in _CONTROLLER_ZERO_ALLOWED else _check_positive
-        check(f"controller.{f.name}", getattr(scenario.controller, f.name))
+        check(f"controller.{f.name}", getattr(controller, f.name))
+    if controller.moment_length is not None:
+        _check_positive("controller.moment_length", controller.moment_length)
+    if not isinstance(controller.max_reacquire, int) or controller.max_reacquire < 0:
+        raise ValueError(f"controller.max_reacquire: {controller.max_reacquire!r}: "
+                         "must be an integer >= 0")
+    for name, bound, within in (("backtrack_shrink", "< 1", lambda v: v < 1.0),
+                                ("min_step_scale", "<= 1", lambda v: v <= 1.0)):
+        value = getattr(controller, name)
+        _check_positive(f"controller.{name}", value)
+        if not within(value):
+            raise ValueError(f"controller.{name}: {value!r}: must be > 0 and {bound}")
     e = scenario.experiment
     for name in ("trials", "probes"):
         value = getattr(e, name)

@@ -192,5 +192,16 @@ CLOSING_DIRECTION: dict[str, float] = {
 #: wrist, in opposition to the fingers.
 HAND_PRESHAPE: dict[str, float] = {"thumb_yoke": -0.6}
 
+#: [ours] Each finger's closing joints, base first, and its tip region: the
+#: closing law's wrap (`closing.wrap_rates`) curls a finger on until its tip
+#: touches. The palm cup is not part of a finger (it carries two).
+DIGITS: dict[str, tuple[tuple[str, ...], str]] = {
+    "thumb": (("thumb_proximal_joint", "thumb_distal_joint"), "thumb_distal"),
+    "index": (("index_proximal_joint", "index_middle_joint"), "index_distal"),
+    "middle": (("middle_proximal_joint", "middle_middle_joint"), "middle_distal"),
+    "ring": (("ring_proximal_joint",), "ring_distal"),
+    "little": (("little_proximal_joint",), "little_distal"),
+}
+
 #: The two palm pads of the palmar opposition space [paper Fig. 2b].
 PALM_PADS: tuple[str, str] = ("palm_thumb_base", "palm_finger_base")

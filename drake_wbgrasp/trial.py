@@ -89,9 +89,13 @@ def sample_initial_condition(scenario: Scenario, trial: int) -> dict:
     }
 
 
-def start_palm_pose(scenario: Scenario, initial: dict, p_PG: np.ndarray) -> RigidTransform:
-    """The palm pose X_WP of a start: the palm's groove point G above the
-    cylinder's top, palm facing down, turned by the sampled yaw and tilts.
+def start_palm_pose(scenario: Scenario, initial: dict, p_PS: np.ndarray,
+                    R_PG: RotationMatrix | None = None) -> RigidTransform:
+    """The palm pose X_WP of a start: the palm's seat point S above the
+    cylinder's top, the palm's grasp frame G (its z the direction the palm
+    faces an object, its y across the palm; R_PG, identity: the palm frame)
+    facing down with its x across the cylinder's axis, turned by the sampled
+    yaw and tilts.
 
     Uses the true cylinder pose: this sets up the trial, it is not the
     controller's knowledge.
@@ -106,16 +110,81 @@ def start_palm_pose(scenario: Scenario, initial: dict, p_PG: np.ndarray) -> Rigi
                          "starts above its side, so the axis must not be vertical")
     top /= np.linalg.norm(top)
     across = np.cross(axis, top)
-    z_P = -top
-    x_P = across
-    R_nominal = RotationMatrix(np.column_stack([x_P, np.cross(z_P, x_P), z_P]))
-    R_WP = (RotationMatrix(_axis_angle(top, math.radians(initial["yaw_deg"])))
+    z_G = -top
+    x_G = across
+    R_nominal = RotationMatrix(np.column_stack([x_G, np.cross(z_G, x_G), z_G]))
+    R_WG = (RotationMatrix(_axis_angle(top, math.radians(initial["yaw_deg"])))
             .multiply(R_nominal)
             .multiply(RotationMatrix.MakeXRotation(math.radians(initial["tilt_x_deg"])))
             .multiply(RotationMatrix.MakeYRotation(math.radians(initial["tilt_y_deg"]))))
-    p_WG = (X_WC.translation() + (c.radius + scenario.robot_start.clearance) * top
+    R_WP = R_WG.multiply(R_PG.inverse()) if R_PG is not None else R_WG
+    p_WS = (X_WC.translation() + (c.radius + scenario.robot_start.clearance) * top
             + initial["offset_along_m"] * axis + initial["offset_across_m"] * across)
-    return RigidTransform(R_WP, p_WG - R_WP.multiply(p_PG))
+    return RigidTransform(R_WP, p_WS - R_WP.multiply(p_PS))
+
+
+def palm_seat_point(pad_faces: np.ndarray, radius: float, X_PG: RigidTransform | None = None,
+                    samples: int = 12) -> np.ndarray:
+    """Where on the palm a cylinder of `radius` lying across it (its axis
+    along the grasp frame's y) touches both palm pads at once when lowered
+    along the grasp frame's z, P frame, m [ours].
+
+    The trial's set-up places this point above the object's top: lowered
+    along the palm's normal, an object there meets the two palmar contacts
+    together (on a palm whose pads stand at different heights, as the
+    Robonaut's thenar crest and finger base do, the pads' midpoint would
+    meet the higher pad alone). In the palm's xz plane, h_k(x) is the
+    height of the cylinder's axis when, lowered at x, it first touches pad k
+    (sampled over the pad's face); the seat is where h_0 = h_1 (bisection
+    from the first pad's centre to the second's far edge), at the
+    cylinder's lowest point there; where no place touches both at once, the
+    end of that range that comes closest. Uses the true
+    radius: this sets up the trial, it is not the controller's knowledge.
+
+    Args:
+        pad_faces: (2, 4, 3) the corners of the two pads' faces, P, m.
+        radius: the object's radius, m.
+        X_PG: the palm's grasp frame in P (identity: the palm frame).
+
+    Returns:
+        (3,) the seat point in P, m.
+    """
+    X_GP = X_PG.inverse() if X_PG is not None else RigidTransform()
+    pad_faces = np.array([X_GP.multiply(face.T).T for face in pad_faces])
+    grids = []
+    weights = np.linspace(0.0, 1.0, samples)
+    for face in pad_faces:
+        a, b, c = face[0], face[1], face[2]  # corners (-,-), (-,+), (+,-)
+        grids.append(np.array([a + u * (c - a) + v * (b - a) for u in weights for v in weights]))
+
+    def height(points: np.ndarray, x: float) -> float:
+        gap = np.abs(points[:, 0] - x)
+        inside = gap < radius
+        if not inside.any():
+            return -np.inf
+        return float(np.max(points[inside, 2] + np.sqrt(radius**2 - gap[inside] ** 2)))
+
+    # From the first pad's centre out to the far edge of the second: the
+    # higher pad is met first at one end, the other at the other end.
+    lo = float(grids[0][:, 0].mean())
+    hi = float(grids[1][:, 0].max()) if grids[1][:, 0].mean() > lo else float(grids[1][:, 0].min())
+    f_lo = height(grids[0], lo) - height(grids[1], lo)
+    f_hi = height(grids[0], hi) - height(grids[1], hi)
+    if (f_hi > 0) == (f_lo > 0):
+        # No place touches both at once (a large object on a palm whose
+        # pads differ in height): the end of the range that comes closest.
+        lo = hi = hi if abs(f_hi) < abs(f_lo) else lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        f_mid = height(grids[0], mid) - height(grids[1], mid)
+        if (f_mid > 0) == (f_lo > 0):
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    x = 0.5 * (lo + hi)
+    axis_height = max(height(grids[0], x), height(grids[1], x))
+    y = float(np.mean([grid[:, 1].mean() for grid in grids]))
+    return (X_GP.inverse()).multiply(np.array([x, y, axis_height - radius]))
 
 
 def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -155,9 +224,9 @@ class TrialRunner:
         places the robot, never by the controller). Leaves the plant's
         positions in `context` at the start."""
         plant, kin = grasp.scene.plant, grasp.kinematics
-        pads = grasp.hand.palm_pad_points
-        p_PG = pads.mean(axis=0)
-        X_WP = start_palm_pose(self.scenario, initial, p_PG)
+        X_PG = RigidTransform(grasp.hand.palm_grasp_pose)
+        p_PS = palm_seat_point(grasp.hand.palm_pad_faces, self.scenario.cylinder.radius, X_PG)
+        X_WP = start_palm_pose(self.scenario, initial, p_PS, X_PG.rotation())
         seed = grasp.preshape.copy()
         for name, value in _IK_SEED.items():
             seed[kin.joint_names.index(name)] = value
@@ -178,9 +247,9 @@ class TrialRunner:
                 return qa, raised
             lift = depth + START_MARGIN
             raised += lift
-            # The palm's normal points at the object: back off against it.
-            X_WP = RigidTransform(X_WP.rotation(),
-                                  X_WP.translation() - lift * X_WP.rotation().col(2))
+            # The palm's grasp normal points at the object: back off against it.
+            normal = X_WP.rotation().multiply(grasp.hand.palm_normal)
+            X_WP = RigidTransform(X_WP.rotation(), X_WP.translation() - lift * normal)
             seed = qa
         raise RuntimeError(f"start pose intersects the object after raising the palm "
                            f"{raised * 1000:.1f} mm")

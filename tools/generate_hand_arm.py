@@ -5,9 +5,15 @@ dimension is one edit here and a re-run:
 
     python tools/generate_hand_arm.py
 
-Every number is from ../shared/DESIGN.md section 3 unless a comment says
-[ours]; models/sdf/README.md lists where each comes from and what was
-simplified.
+Numbers marked [G] are from GraspIt!'s Robonaut model
+(graspit-simulator/graspit, models/robots/Robonaut/Robonaut.xml and its iv/
+meshes), [R2] from NASA's Robonaut 2 description and simulator files
+(traclabs/nasa_r2_common, plskeggs/nasa_r2_simulator), [ours] are this
+project's choices; models/sdf/README.md lists each number with its source
+and what was simplified.
+
+Options write the variants that the sensitivity sweep compares
+(`--ring-coupling`, `--cup-ratio`, `--pads`).
 """
 
 from __future__ import annotations
@@ -208,6 +214,25 @@ def arm() -> str:
     return text
 
 
+# Phalanx lengths, m. [G] Robonaut.xml's DH link lengths a: index and middle
+# 45.72 and 26.67 mm, ring and little 40.6908 and 26.67 mm, the thumb's
+# proximal 46.8376 mm, the finger yaw link 8.0518 mm; the fingertip 17.78 mm
+# (iv/bph3.iv reaches 0.700 in past the distal joint); [R2] the thumb's
+# distal joint to its tip 33.02 mm (r2c.right_hand.xacro).
+INDEX_LENGTHS = (0.04572, 0.02667, 0.01778)
+RING_LENGTHS = (0.0406908, 0.02667, 0.01778)
+THUMB_LENGTHS = (0.0468376, 0.03302)
+YAW_LINK = 0.0080518
+# The couplings. Ring and little: one flexion DOF each on the real hand,
+# whose ratios are not published; [R2]'s simulator splits one ring (little)
+# command equally over its three joints (r2sim_full_params.yaml, factors
+# 0.5, 0.5, 0.5), so the middle and distal joints follow the proximal at
+# 1.0 (equal flexion, as one tendon would give). The palm cup turns the
+# ring's base by CUP_RATIO of the little's [G].
+RING_COUPLING = (1.0, 1.0)
+CUP_RATIO = 0.5
+
+
 # Palm frame P [ours]: origin at the wrist, x toward the fingers, z out of the
 # palm face (toward a grasped object), y = z cross x toward the little finger.
 # At q = 0 P has x along the forearm's -z and z along the forearm's +x.
@@ -240,7 +265,11 @@ def hand() -> str:
                   effort=ARM_EFFORT, p=ARM_P, d=ARM_D)
 
     # Palm cup: the ulnar side, carrying ring and little; its axis runs along
-    # the palm's x between middle and ring, curling the ulnar side toward z.
+    # the palm's x between middle and ring [ours], curling the ulnar side
+    # toward z. [G] drives the little finger's metacarpal by the palm cup's
+    # value and the ring's by half of it (`d9`, `d9*0.5`): here the little
+    # finger and the ulnar pad ride on `palm_cup`, the ring on `ring_cup`,
+    # coupled to it at CUP_RATIO.
     cup_y = 0.012
     cup_boxes = [
         Box("palm_cup_backing", (0.090, 0.0285, 0.02), (0.045, 0.01425, -0.01, 0, 0, 0),
@@ -249,27 +278,36 @@ def hand() -> str:
     ]
     text += link("palm_cup", "palm", (0, cup_y, 0, 0, 0, 0), 0.1, cup_boxes,
                  com=(0.045, 0.014, -0.005), inertia_size=(0.09, 0.0285, 0.02))
-    text += joint("palm_cup_joint", "palm", "palm_cup", (1, 0, 0), 0.0, 0.52,
+    text += joint("palm_cup_joint", "palm", "palm_cup", (1, 0, 0), 0.0, 0.5236,
                   effort=FINGER_EFFORT, p=FINGER_P, d=FINGER_D)
+    text += link("ring_cup", "palm", (0, cup_y, 0, 0, 0, 0), 0.01,
+                 [Box("ring_cup", (0.010, 0.010, 0.010), (0.088, 0.009, 0, 0, 0, 0), False, SKIN)],
+                 collide=False)
+    text += joint("ring_cup_joint", "palm", "ring_cup", (1, 0, 0), 0.0, 0.5236 * CUP_RATIO,
+                  effort=0, mimic=("palm_cup_joint", CUP_RATIO, 0.0))
 
-    # Index and middle: yaw on an 8 mm link, then three phalanges; the
-    # distal joint is coupled to the middle one (+5.9 deg).
+    # Index and middle: yaw on an 8.05 mm link [G], then three phalanges
+    # [G]; the distal joint is driven by the middle one at 1:1 with [G]'s
+    # +5.9 degrees.
     flex_axis = (0, -1, 0)  # flexion curls the finger toward +z (the palm side)
     for name, base in (("index", (0.088, -0.027)), ("middle", (0.088, -0.003))):
         text += link(f"{name}_yaw_link", "palm", (base[0], base[1], FINGER_AXIS_Z, 0, 0, 0), 0.01,
-                     [Box(f"{name}_yaw_link", (0.008, 0.016, 0.016), (0.004, 0, 0, 0, 0, 0), False, SKIN)],
+                     [Box(f"{name}_yaw_link", (YAW_LINK, 0.016, 0.016), (YAW_LINK / 2, 0, 0, 0, 0, 0),
+                          False, SKIN)],
                      collide=False)
         text += joint(f"{name}_yaw", "palm", f"{name}_yaw_link", (0, 0, 1), -0.35, 0.17,
                       effort=FINGER_EFFORT, p=FINGER_P, d=FINGER_D)
-        text += _phalanges(name, f"{name}_yaw_link", 0.008,
-                           lengths=(0.0457, 0.0267, 0.018), flex_axis=flex_axis,
+        text += _phalanges(name, f"{name}_yaw_link", YAW_LINK,
+                           lengths=INDEX_LENGTHS, flex_axis=flex_axis,
                            middle_driver=None, distal_mimic=(f"{name}_middle_joint", 1.0, math.radians(5.9)))
-    # Ring and little: one flexion DOF drives all three phalanges.
-    for name, base in (("ring", (0.093, 0.021 - cup_y)), ("little", (0.090, 0.042 - cup_y))):
-        text += _phalanges(name, "palm_cup", None, base=(base[0], base[1], FINGER_AXIS_Z),
-                           lengths=(0.0407, 0.0267, 0.018), flex_axis=flex_axis,
-                           middle_driver=(f"{name}_proximal_joint", 1.0, 0.0),
-                           distal_mimic=(f"{name}_proximal_joint", 0.8, 0.0))
+    # Ring and little: one flexion DOF drives all three phalanges, the
+    # middle and distal joints at RING_COUPLING of the proximal one.
+    for name, base, parent in (("ring", (0.093, 0.021 - cup_y), "ring_cup"),
+                               ("little", (0.090, 0.042 - cup_y), "palm_cup")):
+        text += _phalanges(name, parent, None, base=(base[0], base[1], FINGER_AXIS_Z),
+                           lengths=RING_LENGTHS, flex_axis=flex_axis,
+                           middle_driver=(f"{name}_proximal_joint", RING_COUPLING[0], 0.0),
+                           distal_mimic=(f"{name}_proximal_joint", RING_COUPLING[1], 0.0))
     text += _thumb()
     return text
 
@@ -322,7 +360,7 @@ def _thumb() -> str:
     text += joint("thumb_yoke", "palm", "thumb_yoke_link", (0, 0, 1), -1.05, 0.09,
                   effort=FINGER_EFFORT, p=FINGER_P, d=FINGER_D)
     axis = (-1, 0, 0)
-    length_p, length_d = 0.0468, 0.033
+    length_p, length_d = THUMB_LENGTHS
     text += link("thumb_proximal", "thumb_yoke_link", (0, -0.010, 0, 0, 0, 0), 0.04,
                  [Box("thumb_proximal", (0.020, length_p, 0.020), (0, -length_p / 2, 0, 0, 0, 0), True, SKIN)],
                  com=(0, -length_p / 2, 0))
@@ -336,8 +374,9 @@ def _thumb() -> str:
     return text
 
 
-def main() -> None:
-    text = (
+def model_text() -> str:
+    """The SDF of the hand-arm with the module's current numbers."""
+    return (
         '<?xml version="1.0"?>\n'
         "<!-- Generated by tools/generate_hand_arm.py; edit that, not this. -->\n"
         '<sdf version="1.9" xmlns:drake="http://drake.mit.edu">\n'
@@ -346,8 +385,25 @@ def main() -> None:
         + hand()
         + "  </model>\n</sdf>\n"
     )
-    OUT.write_text(text)
-    print(f"wrote {OUT}")
+
+
+def main(argv=None) -> None:
+    import argparse
+
+    global RING_COUPLING, CUP_RATIO
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ring-coupling", metavar="MIDDLE,DISTAL",
+                        help="ring and little coupling ratios (default 1.0,1.0)")
+    parser.add_argument("--cup-ratio", type=float, help="ring cup ratio (default 0.5)")
+    parser.add_argument("--out", default=str(OUT))
+    args = parser.parse_args(argv)
+    if args.ring_coupling:
+        RING_COUPLING = tuple(float(v) for v in args.ring_coupling.split(","))
+    if args.cup_ratio is not None:
+        CUP_RATIO = args.cup_ratio
+    out = Path(args.out)
+    out.write_text(model_text())
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

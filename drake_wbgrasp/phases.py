@@ -1,0 +1,438 @@
+"""The phases of a probe, one function each [paper sections 3, 3.3].
+
+Each phase takes the controller's state and this tick's inputs (`Tick`) and
+returns the next state; the LeafSystem (`controller.GraspController`) only
+reads its ports, dispatches on the mode and writes the command. The phases
+use the hand's kinematics (`hand_model.HandKinematics`, a plant but no
+diagram), the speed laws (`speed_laws`) and the closing law (`closing`), so
+they run without a diagram. Sensing, scoring and the search's decision are in
+`sensing`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+
+from drake_wbgrasp import sensing
+from drake_wbgrasp.closing import (
+    closing_step,
+    joints_blocked,
+    proximal_joints,
+    reacquire_goal,
+    return_step,
+    wrap_rates,
+)
+from drake_wbgrasp.hand_model import HandKinematics
+from drake_wbgrasp.opposition import OppositionSpace
+from drake_wbgrasp.probe import ControllerState, Mode, palm_approach_done
+from drake_wbgrasp.speed_laws import SpeedLaws
+
+# [ours] A resolved-rate motion that cannot get closer (the joints' command
+# moves less than this, rad/s) has reached its kinematic best: end it ...
+STALL_JOINT_SPEED = 0.02
+# ... or whose largest point error has not shrunk by STALL_PROGRESS (a
+# fraction) in STALL_TIME (s): targets that no motion meets together (two
+# palm pads asked to move apart on one rigid palm) leave a least-squares
+# compromise that damped least squares only creeps toward.
+STALL_PROGRESS = 0.1
+STALL_TIME = 0.05
+# [ours] After the first palm pad touches, the palm pivots about it this long
+# to bring the second pad down before the fingers close anyway, s; each
+# re-acquisition of a probe (a pad was missing) pivots this much longer.
+PALM_SETTLE_TIME = 0.45
+# [ours] A hand joint whose guard trips holds this far past where it is, so
+# that its phalanx keeps a light touch (about 0.2 N at a 9 cm fingertip
+# lever with the hand's 4 N*m/rad gains), rad.
+FINGER_PRESS = 0.005
+# [ours] A displacement that runs into the object (any region pressing harder
+# than this, N) ends at once, with the arm's command taken back to where the
+# arm is: the motion is a guarded move too.
+GUARD_FORCE = 5.0
+# [ours] When its approach ends the palm presses this much further along its
+# normal, m: a light preload of a few newtons with the arm's stiffness, so
+# that the pads stay in touch while the fingers' reactions push on the hand.
+PALM_PRESS = 0.0005
+
+
+@dataclasses.dataclass
+class Tick:
+    """One controller tick's inputs.
+
+    Attributes:
+        time: sim time, s.
+        q: the robot's measured generalized positions (plant order), rad.
+        measured: the measured actuated positions, rad.
+        force: (R,) contact force on each tactile region, N.
+        touching: (R,) force above the light-contact threshold.
+        space_index: the sequencer's active opposition space.
+        contacts: returns ((R, 3) positions, (R, 3) normals) of the tactile
+            regions (evaluated only when a phase needs them).
+    """
+
+    time: float
+    q: np.ndarray
+    measured: np.ndarray
+    force: np.ndarray
+    touching: np.ndarray
+    space_index: int
+    contacts: Callable[[], tuple[np.ndarray, np.ndarray]]
+
+    @property
+    def felt(self) -> np.ndarray:
+        """(R,) regions with any contact force: the closing guard trips on
+        these, not only on light contact (a phalanx's box corner 1.4 mm into
+        the object can bear less than the light-contact threshold)."""
+        return self.force > 0.0
+
+
+class Phases:
+    """The probe's phases for one hand, one set of spaces and one config."""
+
+    def __init__(self, hk: HandKinematics, laws: SpeedLaws, *, config,
+                 spaces: list[OppositionSpace], probes: int, moment_length: float):
+        self.hk, self.laws, self.config = hk, laws, config
+        self.spaces = list(spaces)
+        self.probes = int(probes)
+        self.moment_length = moment_length
+        hand, kin = hk.hand, hk.kin
+        self.hand = hand
+        self.lower = kin.lower + config.joint_limit_margin
+        self.upper = kin.upper - config.joint_limit_margin
+        self.closed = np.where(hand.closing_direction > 0, self.upper, self.lower)
+        # The lift opens the hand joints to finger_open_margin inside their
+        # open limits (see the scenario's note on the solver's limits).
+        margin = max(config.joint_limit_margin, config.finger_open_margin)
+        direction = hand.closing_direction
+        self.open_lower = np.minimum(
+            np.where(direction > 0, kin.lower + margin, self.lower), self.upper)
+        self.open_upper = np.maximum(
+            np.where(direction < 0, kin.upper - margin, self.upper), self.open_lower)
+        # [ours] No hand joint is ever commanded nearer its open limit than
+        # that: a light joint resting next to its limit is struck past it
+        # when its pad meets the object (the palm cup, 0.03 rad).
+        self.lower, self.upper = self.open_lower, self.open_upper
+        self.proximal = proximal_joints(hand.joint_region_mask, direction)
+        # The regions a finger or the thumb moves (the palm's, the palm
+        # cup's pad included, are the others).
+        digit_joints = [j for joints, _ in hand.digits for j in joints]
+        self.digit_regions = hand.joint_region_mask[digit_joints].any(axis=0)
+        self._blocked_cache: dict[bytes, np.ndarray] = {}
+        self.sensing = sensing.Sensing(self)
+
+    def handler(self, mode: Mode):
+        return {Mode.APPROACH_PALM: self.approach_palm, Mode.CLOSE_FINGERS: self.close_fingers,
+                Mode.LIFT: self.lift, Mode.RETURN_TO_BEST: self.return_to_best,
+                Mode.DISPLACE: self.displace}[mode]
+
+    # ---------------------------------------------------------------- helpers
+    def blocked(self, felt: np.ndarray) -> np.ndarray:
+        """(J,) bool: `joints_blocked` by the regions felt (kept per touch
+        pattern, read-only: a trial meets a few hundred)."""
+        key = felt.tobytes()
+        blocked = self._blocked_cache.get(key)
+        if blocked is None:
+            if len(self._blocked_cache) >= 4096:
+                self._blocked_cache.clear()
+            blocked = joints_blocked(felt, self.hand.joint_region_mask)
+            blocked.flags.writeable = False
+            self._blocked_cache[key] = blocked
+        return blocked
+
+    def collided(self, tick: Tick) -> bool:
+        return bool(np.any(tick.force > GUARD_FORCE))
+
+    def displace_mask(self, space: OppositionSpace) -> np.ndarray:
+        mask = np.zeros_like(self.hand.arm_mask)
+        if space.move_arm:
+            mask |= self.hand.arm_mask
+        if space.move_hand:
+            mask |= ~self.hand.arm_mask
+        return mask
+
+    def palm_gap(self, pads_sensed: np.ndarray) -> float:
+        """How far (m) the palm pads now are behind where they sensed, along
+        the palm's normal (the nearer pad; measured configuration)."""
+        X_WP = self.hk.palm_pose()
+        z_W = self.hk.palm_normal_world()
+        return min(float((sensed - X_WP.multiply(p)) @ z_W)
+                   for sensed, p in zip(pads_sensed, self.hand.palm_pad_points, strict=True))
+
+    @staticmethod
+    def enter(s: ControllerState, mode: Mode, t: float, **changes) -> ControllerState:
+        return s.evolve(mode=mode, phase_start=t, **changes)
+
+    # ----------------------------------------------------------------- phases
+    def approach_palm(self, tick: Tick, s: ControllerState) -> ControllerState:
+        """Guarded approach of the palm along its grasp normal [ours].
+
+        Resolved-rate on the arm: each palm pad not yet touching moves along
+        the palm's normal at palm_speed; every region that touches holds its
+        contact point still, so the palm pivots about it to bring the other
+        pad down. Ends when both pads touch, PALM_SETTLE_TIME (longer on a
+        re-acquisition) after the first touch, or after palm_close_time; the
+        arm then presses PALM_PRESS further.
+        """
+        hand, config, hk = self.hand, self.config, self.hk
+        hk.sync()
+        touching = tick.touching
+        pads = [bool(touching[i]) for i in hand.palm_pads]
+        first, qa_start = s.first_palm_touch, s.qa_command
+        if touching.any() and first < 0:
+            first = tick.time
+            # The guard trips: take the arm's command back to where the arm
+            # is, so that no force stored in its lag presses on the object.
+            qa_start = np.where(hand.arm_mask, tick.measured, s.qa_command)
+        z_W = hk.palm_normal_world()
+        done = palm_approach_done(
+            tick.time, s.phase_start, sum(pads), first,
+            settle_time=PALM_SETTLE_TIME * (1 + s.attempts), max_time=config.palm_close_time,
+            pressed=False)
+        speed = config.palm_speed
+        if first < 0 and s.approach_travel < s.approach_fast:
+            # Re-acquisition [ours]: the palm comes back fast over its measured
+            # gap to where it sensed (less a slow zone), then slows down.
+            speed = config.palm_return_speed
+        if done:
+            speed = PALM_PRESS / config.period  # one last step presses in
+        points, velocities = [], []
+        for k, pad in enumerate(hand.palm_pads):
+            if done or not pads[k]:
+                points.append((hand.palm_body_index, hand.palm_pad_points[k]))
+                velocities.append(speed * z_W)
+        if not touching.any():
+            # The wrist comes along, so the palm translates without turning.
+            points.append((hand.palm_body_index, np.zeros(3)))
+            velocities.append(speed * z_W)
+        elif not done:
+            # Every region in touch holds its sensed contact point still, so
+            # the palm pivots about it; the point is read again every tick,
+            # so a pad's face rolls on the object rather than turning about
+            # a point fixed on the pad (which would press its edge in).
+            positions, _ = tick.contacts()
+            for i in np.flatnonzero(touching):
+                body_index = hand.region_body_index[i]
+                points.append((body_index, hk.point_in_body(body_index, positions[i])))
+                velocities.append(np.zeros(3))
+        qa = hk.point_velocity_step(qa_start, points, velocities, hand.arm_mask,
+                                    self.lower, self.upper)
+        if s.return_goal is not None:
+            # Re-acquisition [ours]: while the palm comes back, the hand joints
+            # return through their lift's opening (less the slow zone, which
+            # CLOSE_FINGERS takes slowly); guarded like every closing motion.
+            qa = return_step(qa, hand.closing_direction, s.return_goal,
+                             self.laws.return_rates(s, qa, tick.measured), config.period,
+                             self.blocked(tick.felt))
+        if done:
+            return self.enter(s, Mode.CLOSE_FINGERS, tick.time, first_palm_touch=-1.0,
+                              qa_command=qa, stopped=np.zeros_like(s.stopped),
+                              touch_points=(), wrapping=(False,) * len(hand.digits))
+        return s.evolve(qa_command=qa, first_palm_touch=first,
+                        approach_travel=s.approach_travel + speed * config.period)
+
+    def close_fingers(self, tick: Tick, s: ControllerState) -> ControllerState:
+        """Every hand joint closes, base outward, until what it moves touches;
+        a finger stopped short of its tip wraps on (`closing.wrap_rates`)."""
+        hand, config = self.hand, self.config
+        felt = tick.felt
+        blocked = self.blocked(felt)
+        direction = hand.closing_direction
+        newly = blocked & ~s.stopped & (direction != 0)
+        # A joint that trips its guard holds where it is (light contact).
+        held = tick.measured + direction * FINGER_PRESS
+        qa_start = np.where(newly, held.clip(self.lower, self.upper), s.qa_command)
+        stopped = s.stopped | blocked
+        touch_points = self._record_touches(tick, s.touch_points, felt)
+        qa_start, wrapping = self._wrap(tick, s, qa_start, touch_points, felt)
+        qa, stopped = closing_step(qa_start, stopped, direction, self.closed,
+                                   self.laws.closing_rate, config.period, self.proximal,
+                                   return_goal=s.return_goal,
+                                   return_rate=None if s.return_goal is None else
+                                   self.laws.return_rates(s, qa_start, tick.measured))
+        closing = direction != 0
+        s = s.evolve(qa_command=qa, stopped=stopped, touch_points=touch_points,
+                     wrapping=wrapping)
+        if (stopped[closing].all() and not any(wrapping)) \
+                or tick.time - s.phase_start >= config.max_phase_time:
+            return self.sensing.sense(tick, s)
+        return s
+
+    def _record_touches(self, tick: Tick, recorded: tuple, felt: np.ndarray) -> tuple:
+        """`recorded` plus (region, body, p_BQ, n_W) of each region felt
+        for the first time in this closing (its sensed contact)."""
+        known = {entry[0] for entry in recorded}
+        new = [i for i in np.flatnonzero(felt) if i not in known]
+        if not new:
+            return recorded
+        positions, normals = tick.contacts()
+        self.hk.sync()
+        entries = list(recorded)
+        for i in new:
+            normal = normals[i]
+            if np.linalg.norm(normal) < 0.5:
+                continue  # no surface yet: recorded at the next tick
+            body = self.hand.region_body_index[i]
+            entries.append((int(i), body, self.hk.point_in_body(body, positions[i]),
+                            normal.copy()))
+        return tuple(entries)
+
+    def _wrap(self, tick: Tick, s: ControllerState, qa: np.ndarray, touch_points: tuple,
+              felt: np.ndarray) -> tuple[np.ndarray, tuple]:
+        """The wrap of every finger whose distal joint was stopped by a
+        segment short of its tip [ours]: its joints move at
+        `closing.wrap_rates`, held so that no corner goes faster than
+        finger_tip_speed; the finger stops when its tip is felt, a joint
+        reaches a limit, or no rate curls it on."""
+        wrapping = list(s.wrapping) or [False] * len(self.hand.digits)
+        blocked = self.blocked(felt)
+        qa = qa.copy()
+        for d, (joints, tip) in enumerate(self.hand.digits):
+            joints = list(joints)
+            last = joints[-1]
+            stopped_short = (s.stopped[last] or blocked[last]) and not felt[tip]
+            # A wrap starts on the tick the distal joint is stopped short and
+            # goes on until it ends; a finger that finished stays finished.
+            starts = blocked[last] and not s.stopped[last]
+            if len(joints) < 2 or not stopped_short or not (wrapping[d] or starts):
+                wrapping[d] = False
+                continue
+            rates = self._wrap_rates(joints, touch_points)
+            if rates is None:
+                wrapping[d] = False
+                continue
+            new = qa[joints] + rates * self.config.period
+            clipped = new.clip(self.lower[joints], self.upper[joints])
+            qa[joints] = clipped
+            wrapping[d] = bool(np.allclose(clipped, new))
+        return qa, tuple(wrapping)
+
+    def _wrap_rates(self, joints: list[int], touch_points: tuple):
+        hand, hk = self.hand, self.hk
+        rows = []
+        hk.sync()
+        for region, body, p_BQ, n_W in touch_points:
+            if hand.joint_region_mask[joints, region].any():
+                J = hk.points_jacobian(body, p_BQ[None, :])[:, joints]
+                rows.append(n_W @ J)
+        if not rows:
+            return None
+        rates = wrap_rates(self.laws.closing_rate[joints], hand.closing_direction[joints],
+                           np.array(rows))
+        if rates is None:
+            return None
+        corner_speed = float(np.abs(rates) @ self.laws.levers[joints])
+        if corner_speed > self.config.finger_tip_speed:
+            rates = rates * (self.config.finger_tip_speed / corner_speed)
+        return rates
+
+    def lift(self, tick: Tick, s: ControllerState) -> ControllerState:
+        """The palm backs off along its normal, keeping its orientation; the
+        hand joints open."""
+        hand, config, hk = self.hand, self.config, self.hk
+        hk.sync()
+        # [ours] Contacts are released distal first, the reverse of their
+        # acquisition: while a finger or thumb region still touches and the
+        # hand is still opening, the palm holds (backing off with fingers and
+        # thumb wrapped round the object pulls them into it); a finger that
+        # still touches once the hand is open lets the palm back off at the
+        # displacement's gentler gain; then at lift_rate_gain.
+        _, hand_open = self.laws.open_step(s, s.qa_command)
+        fingers_touch = bool(np.any(tick.felt & self.digit_regions))
+        if fingers_touch and not hand_open:
+            qa, worst = s.qa_command, np.inf
+        else:
+            gain = config.rate_gain if fingers_touch else config.lift_rate_gain
+            qa, worst, _ = hk.resolved_rate(s.qa_command, s.targets, hand.arm_mask,
+                                            gain, self.lower, self.upper)
+        qa, hand_done = self.laws.open_step(s, qa)
+        # [ours] A displacement that moves only the arm (palmar) need not
+        # wait for the hand to open: it starts once the palm has lifted and
+        # nothing touches, and the hand opens on during it.
+        space = self.spaces[s.space_index]
+        clear = not space.move_hand and not tick.touching.any()
+        if ((hand_done or clear) and worst < config.lift_tolerance) \
+                or tick.time - s.phase_start >= config.max_phase_time:
+            return self.sensing.after_lift(tick, s.evolve(qa_command=qa))
+        return s.evolve(qa_command=qa)
+
+    def return_to_best(self, tick: Tick, s: ControllerState) -> ControllerState:
+        """The palm goes back to the best grasp's lifted pose (three palm
+        points by resolved rate on the arm) and the hand joints to their
+        command there, at their closing rates; guarded [ours]."""
+        config, hk = self.config, self.hk
+        hk.sync()
+        qa, worst, speed = hk.resolved_rate(s.qa_command, s.targets, self.hand.arm_mask,
+                                            config.rate_gain, self.lower, self.upper)
+        goal = s.search.best.q_lift
+        hand_joints = ~self.hand.arm_mask
+        max_step = self.laws.closing_rate * config.period
+        qa[hand_joints] = (s.qa_command + (goal - s.qa_command).clip(-max_step, max_step)
+                           )[hand_joints]
+        hand_done = bool(np.allclose(qa[hand_joints], goal[hand_joints], atol=1e-6))
+        collided = self.collided(tick)
+        if collided:
+            qa = np.clip(tick.measured, self.lower, self.upper)
+        stalled, best_error, best_time = self._stalled(tick, s, worst, speed)
+        elapsed = tick.time - s.phase_start
+        if ((worst < config.motion_tolerance or stalled) and hand_done) or collided \
+                or elapsed >= config.max_phase_time:
+            targets = () if collided else s.after_return
+            # The hand is at the best grasp's lift: a displacement that opens
+            # the hand on (palmar) has nothing left to open.
+            return self.enter(s, Mode.DISPLACE, tick.time, qa_command=qa, targets=targets,
+                              after_return=(), lift_goal=qa.copy(), lift_opening=s.qa_command * 0,
+                              best_error=float("inf"), best_time=tick.time)
+        return s.evolve(qa_command=qa, best_error=best_error, best_time=best_time)
+
+    def _stalled(self, tick: Tick, s: ControllerState, worst: float, speed: float):
+        best_error, best_time = s.best_error, s.best_time
+        if worst < best_error * (1.0 - STALL_PROGRESS):
+            best_error, best_time = worst, tick.time
+        stalled = tick.time - s.phase_start > 2 * self.config.period and (
+            speed < STALL_JOINT_SPEED or tick.time - best_time >= STALL_TIME)
+        return stalled, best_error, best_time
+
+    def displace(self, tick: Tick, s: ControllerState) -> ControllerState:
+        """Resolved-rate motion of the moving contacts by their displacement
+        (paper section 3.3), on the joints the active space may move."""
+        config, hk = self.config, self.hk
+        hk.sync()
+        space = self.spaces[s.space_index]
+        qa, worst, speed = hk.resolved_rate(s.qa_command, s.targets, self.displace_mask(space),
+                                            config.rate_gain, self.lower, self.upper)
+        stalled, best_error, best_time = self._stalled(tick, s, worst, speed)
+        hand_done = True
+        if not space.move_hand:
+            # The hand goes on opening (see `lift`); the displacement ends
+            # once it is open too.
+            qa, hand_done = self.laws.open_step(s, qa)
+        collided = self.collided(tick)
+        if collided:
+            qa = np.clip(tick.measured, self.lower, self.upper)
+        moved = not s.targets or worst < config.motion_tolerance or stalled
+        if (moved and hand_done) or collided or tick.time - s.phase_start >= config.max_phase_time:
+            return self._start_reacquire(tick, s, qa, collided)
+        return s.evolve(qa_command=qa, best_error=best_error, best_time=best_time)
+
+    def _start_reacquire(self, tick: Tick, s: ControllerState, qa: np.ndarray,
+                         collided: bool) -> ControllerState:
+        """The palm comes back fast only from a clear lift (a displacement
+        that ended touching, its guard tripped, approaches slowly); the hand
+        joints' return is guarded joint by joint."""
+        hand, config = self.hand, self.config
+        clear = not collided and not tick.touching.any()
+        self.hk.sync()
+        approach_fast = self.palm_gap(s.pads_sensed) - config.palm_slow_zone if clear else 0.0
+        extra_slow = self.laws.return_plan(s, qa)
+        self.hk.measure(tick.q)  # return_plan moved the scratch context
+        return_goal = np.where(
+            hand.closing_direction != 0,
+            reacquire_goal(qa, s.return_opening, hand.closing_direction,
+                           self.laws.slow_angle + extra_slow),
+            qa)
+        return self.enter(s, Mode.APPROACH_PALM, tick.time, qa_command=qa, targets=(),
+                          first_palm_touch=-1.0, return_goal=return_goal,
+                          approach_fast=approach_fast, approach_travel=0.0)
+
