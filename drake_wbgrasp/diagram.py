@@ -10,6 +10,8 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_wbgrasp.controller import GraspController, HandDescription
+from drake_wbgrasp.errors import InputError, one_line
+from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf
 from drake_wbgrasp.logger import ProbeLogger
 from drake_wbgrasp.opposition import (
@@ -31,9 +33,6 @@ from drake_wbgrasp.scene import (
 )
 from drake_wbgrasp.sequencer import OppositionSpaceSequencer
 from drake_wbgrasp.tactile import TactileSensor
-
-#: The experiments of paper section 5, as sequencer stages.
-EXPERIMENTS = ("palmar", "thumb-fingers", "proximal-distal")
 
 
 @dataclasses.dataclass
@@ -94,6 +93,38 @@ def describe_hand(scene: Scene, kinematics: ActuatedKinematics) -> HandDescripti
     )
 
 
+def validate_regions(scenario: Scenario) -> None:
+    """Checks the opposition spaces and metric regions against the robot's
+    tactile regions (scene.TACTILE_REGIONS).
+
+    Raises:
+        InputError: a ValueError naming the first bad field, its value and
+            what is allowed.
+    """
+    known = set(TACTILE_REGIONS)
+    a_region = "a tactile region, one of " + ", ".join(TACTILE_REGIONS)
+    for i, space in enumerate(scenario.opposition_spaces):
+        field = f"opposition_spaces[{i}]"
+        count = len(space.virtual_fingers)
+        if count < 2:
+            raise InputError(f"{field}.virtual_fingers",
+                             f"{count} virtual finger{'' if count == 1 else 's'} "
+                             f"in {space.name!r}",
+                             "at least 2 (an opposition space needs two sides)")
+        for j, finger in enumerate(space.virtual_fingers):
+            for region in finger.regions:
+                if region not in known:
+                    raise InputError(f"{field}.virtual_fingers[{j}].regions", region,
+                                     a_region)
+        try:
+            validate_opposition_space(space, known)
+        except ValueError as error:
+            raise InputError(field, None, one_line(error)) from None
+    for region in scenario.metric_regions:
+        if region not in known:
+            raise InputError("metric_regions", region, a_region)
+
+
 def experiment_schedule(scenario: Scenario, experiment: str,
                         region_depth: dict[str, float] | None = None,
                         ) -> tuple[list[int], list[int] | None]:
@@ -140,10 +171,10 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
             the same commands open loop).
 
     Raises:
-        ValueError: a bad experiment name, model, or opposition space.
+        ValueError: a bad experiment name, model, opposition space or metric
+            region.
     """
-    for space in scenario.opposition_spaces:
-        validate_opposition_space(space, set(TACTILE_REGIONS))
+    validate_regions(scenario)
     experiment_schedule(scenario, experiment)  # rejects a bad name before building
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
@@ -151,10 +182,6 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
     stages, stage_ends = experiment_schedule(
         scenario, experiment,
         region_depths_from_plant(plant, scene.region_body, scene.robot))
-    unknown = [r for r in scenario.metric_regions if r not in TACTILE_REGIONS]
-    if unknown:
-        raise ValueError(f"metric_regions: {unknown[0]!r}: must be a tactile region, one of "
-                         f"{', '.join(TACTILE_REGIONS)}")
     with open(scene.model_path) as model:
         coupling = coupling_from_sdf(model.read())
     kinematics = ActuatedKinematics(plant, scene.robot, coupling)
