@@ -1,24 +1,31 @@
 """The scenario: one typed, keyword-only schema for everything a run needs.
 
-Loaded with `pydrake.common.yaml.yaml_load_typed` (file, then named entry,
-then inline overrides), which rejects unknown keys. Each class lists its fields
-under `Attributes:` with meaning and units; a test checks that every field is
-documented there.
+Loaded with `pydrake.common.yaml.yaml_load_typed` in layers (the defaults, a
+named scenario of the shipped scenarios.yaml, a file, inline text, then the
+command line's shortcuts), which rejects unknown keys, and checked once by
+`validate_scenario`. Each class lists its fields under `Attributes:` with
+meaning and units; a test checks that every field is documented there.
 """
 
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_dump_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from drake_wbgrasp.errors import InputError
+from drake_wbgrasp.experiment_names import EXPERIMENTS, SWITCHING_EXPERIMENT
 from drake_wbgrasp.opposition import OppositionSpace, default_opposition_spaces
+from drake_wbgrasp.yaml_layers import YamlLayer, load_layers
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
-    # [ours, DESIGN.md section 4] SAP is needed for PD-controlled actuators and
+    # [ours, docs/method.md] SAP is needed for PD-controlled actuators and
     # coupler constraints; near-rigid threshold 0 keeps penetration low (here
     # it costs about 13 % of the wall time against Drake's default 1, which
     # pushed a trial past the penetration bound on 12 trials of 16 probes).
@@ -61,7 +68,7 @@ class CylinderConfig:
         rpy_deg: roll, pitch, yaw of the cylinder frame in the world, degrees;
             the cylinder's axis is its frame's z.
         mesh_resolution_hint: hydroelastic mesh resolution of the rigid
-            cylinder, m (DESIGN.md section 4: 10 mm is cheap and accurate).
+            cylinder, m (docs/method.md: 10 mm is cheap and accurate).
         mu: Coulomb friction coefficient of the cylinder surface (static and
             dynamic).
     """
@@ -324,13 +331,17 @@ class Scenario:
 def _check_positive(path: str, value) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not (
             math.isfinite(value) and value > 0):
-        raise ValueError(f"{path}: {value!r}: must be a positive number")
+        raise InputError(path, repr(value), "must be a positive number")
 
 
 def _check_non_negative(path: str, value) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not (
             math.isfinite(value) and value >= 0):
-        raise ValueError(f"{path}: {value!r}: must be a number >= 0")
+        raise InputError(path, repr(value), "must be a number >= 0")
+
+
+def _is_whole(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 #: Controller fields for which 0 is meaningful (no margin, no ramp, no fast
@@ -340,102 +351,127 @@ _CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
                             "finger_return_clearance")
 
 
-def validate_scenario(scenario: Scenario) -> Scenario:
-    """Checks values the schema's types cannot; raises a one-line ValueError."""
+def validate_scenario(scenario: Scenario, *,
+                      experiments: Sequence[str] = EXPERIMENTS) -> Scenario:
+    """Checks the values the schema's types cannot.
+
+    Args:
+        scenario: the scenario to check.
+        experiments: the experiments it will run; the switch probe is
+            checked only where proximal-distal, the experiment that
+            switches, is among them.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        InputError: a one-line ValueError naming the field, the value and
+            what is allowed.
+    """
     c = scenario.cylinder
     for name in ("radius", "length", "mesh_resolution_hint"):
         _check_positive(f"cylinder.{name}", getattr(c, name))
     if len(c.position) != 3:
-        raise ValueError(f"cylinder.position: {c.position!r}: must be 3 numbers [x, y, z]")
+        raise InputError("cylinder.position", repr(c.position), "must be 3 numbers [x, y, z]")
     if len(c.rpy_deg) != 3:
-        raise ValueError(f"cylinder.rpy_deg: {c.rpy_deg!r}: must be 3 numbers [r, p, y]")
+        raise InputError("cylinder.rpy_deg", repr(c.rpy_deg), "must be 3 numbers [r, p, y]")
     _check_positive("plant_config.time_step", scenario.plant_config.time_step)
     for f in dataclasses.fields(ControllerConfig):
         check = _check_non_negative if f.name in _CONTROLLER_ZERO_ALLOWED else _check_positive
         check(f"controller.{f.name}", getattr(scenario.controller, f.name))
+    if not _is_whole(scenario.seed) or scenario.seed < 0:
+        raise InputError("seed", repr(scenario.seed), "must be an integer >= 0")
     e = scenario.experiment
     for name in ("trials", "probes"):
         value = getattr(e, name)
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"experiment.{name}: {value!r}: must be an integer >= 1")
-    if not isinstance(e.switch_probe, int) or not 1 <= e.switch_probe <= e.probes:
-        raise ValueError(
-            f"experiment.switch_probe: {e.switch_probe!r}: must be in 1..{e.probes}")
+        if not _is_whole(value) or value < 1:
+            raise InputError(f"experiment.{name}", repr(value), "must be an integer >= 1")
+    if SWITCHING_EXPERIMENT in experiments and not (
+            _is_whole(e.switch_probe) and 1 <= e.switch_probe <= e.probes):
+        raise InputError(
+            "experiment.switch_probe", repr(e.switch_probe),
+            f"must be in 1..{e.probes} (the probes; {SWITCHING_EXPERIMENT} switches "
+            "after it)")
     if len(scenario.opposition_spaces) < 1:
-        raise ValueError("opposition_spaces: []: at least one opposition space is needed")
+        raise InputError("opposition_spaces", "[]", "at least one opposition space is needed")
     _check_positive("max_penetration", scenario.max_penetration)
     return scenario
 
 
-def _load_step(result, *, filename=None, data=None):
-    """One yaml_load_typed step, with its errors made one-line ValueErrors.
+# --- Loading. ----------------------------------------------------------------------
 
-    pydrake's messages name the unknown key but not the field that failed a
-    type conversion, so a failed conversion is retried field by field to
-    find it.
+#: The named scenarios shipped with the package (`--scenario-name NAME`).
+NAMED_SCENARIOS_FILE = Path(__file__).with_name("scenarios.yaml")
+
+
+def named_scenarios() -> dict:
+    """name -> the named scenario's YAML mapping, from NAMED_SCENARIOS_FILE."""
+    with open(NAMED_SCENARIOS_FILE, encoding="utf-8") as stream:
+        return yaml.safe_load(stream) or {}
+
+
+def named_scenario(name: str) -> YamlLayer:
+    """The named scenario `name` as a layer.
+
+    Raises:
+        InputError: `name` is not one of the shipped scenarios.
     """
-    import yaml
-
-    where = filename if filename is not None else "--scenario-text"
-    try:
-        return yaml_load_typed(filename=filename, data=data, defaults=result)
-    except OSError as error:
-        raise ValueError(f"{filename}: {error.strerror}: must be a readable YAML file") from None
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ValueError(f"{where}: YAML does not parse{at}: must be valid YAML") from None
-    except (RuntimeError, ValueError, TypeError) as error:
-        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
-        field_path = _find_bad_field(result, filename, data)
-        prefix = f"{where}: {field_path}" if field_path else where
-        raise ValueError(f"{prefix}: {first}") from None
+    scenarios = named_scenarios()
+    if name not in scenarios:
+        raise InputError("--scenario-name", name, f"one of {', '.join(scenarios)}")
+    text = yaml.safe_dump(scenarios[name] or {}, default_flow_style=False)
+    return YamlLayer(label=f"{NAMED_SCENARIOS_FILE.name} [{name}]",
+                     option="--scenario-name", text=text)
 
 
-def _find_bad_field(defaults, filename, data) -> str:
-    """The dotted path of the first field whose value fails to load."""
-    import yaml
+def _sets_switch_probe(layer: YamlLayer) -> bool:
+    if layer.field is not None:
+        return layer.field == "experiment.switch_probe"
+    tree = layer.tree()
+    experiment = tree.get("experiment") if isinstance(tree, dict) else None
+    return isinstance(experiment, dict) and "switch_probe" in experiment
 
-    try:
-        if filename:
-            with open(filename) as f:
-                data = f.read()
-        tree = yaml.safe_load(data)
-    except Exception:
-        return ""
 
-    def walk(obj, node, path):
-        if not isinstance(node, dict) or not dataclasses.is_dataclass(obj):
-            return ""
-        for key, value in node.items():
-            here = f"{path}{key}"
-            if not hasattr(obj, key):
-                return here
-            try:
-                yaml_load_typed(schema=type(obj), data=yaml.safe_dump({key: value}),
-                                defaults=obj)
-            except Exception:
-                deeper = walk(getattr(obj, key), value, here + ".")
-                return deeper or here
-        return ""
+def scenario_from_layers(layers: Sequence[YamlLayer], *,
+                         scenario: Scenario | None = None) -> Scenario:
+    """Applies the layers, in order, over `scenario` (default: the defaults).
 
-    return walk(defaults, tree, "")
+    Starting from the defaults, a switch probe that no layer gives is half
+    the probes (20 of the default 40).
+
+    Returns:
+        The scenario, not yet checked (validate_scenario).
+
+    Raises:
+        InputError: a layer that does not load, naming it and the field.
+    """
+    result = load_layers(Scenario, scenario if scenario is not None else Scenario(), layers)
+    if scenario is None and not any(_sets_switch_probe(layer) for layer in layers):
+        probes = result.experiment.probes
+        if _is_whole(probes) and probes >= 1:
+            result = dataclasses.replace(result, experiment=dataclasses.replace(
+                result.experiment, switch_probe=max(1, probes // 2)))
+    return result
 
 
 def load_scenario(*, filename: str | None = None, text: str | None = None,
-                  scenario: Scenario | None = None) -> Scenario:
-    """Loads a scenario: defaults, then `filename`, then inline `text`.
+                  scenario: Scenario | None = None,
+                  experiments: Sequence[str] = EXPERIMENTS) -> Scenario:
+    """Loads a scenario: defaults (or `scenario`), then `filename`, then inline
+    `text`, checked for `experiments` (see validate_scenario).
 
     Raises:
-        ValueError: one line naming what is wrong (unknown key, wrong type,
+        InputError: one line naming what is wrong (unknown key, wrong type,
             bad value, YAML that does not parse, missing file).
     """
-    result = scenario if scenario is not None else Scenario()
+    layers = []
     if filename is not None:
-        result = _load_step(result, filename=filename)
-    if text is not None and text.strip():
-        result = _load_step(result, data=text)
-    return validate_scenario(result)
+        layers.append(YamlLayer(label=str(filename), option="--scenario",
+                                filename=str(filename)))
+    if text is not None:
+        layers.append(YamlLayer(label="--scenario-text", option="--scenario-text", text=text))
+    return validate_scenario(scenario_from_layers(layers, scenario=scenario),
+                             experiments=experiments)
 
 
 def scenario_to_yaml(scenario: Scenario) -> str:

@@ -7,6 +7,7 @@ import pytest
 
 from drake_wbgrasp import opposition
 from drake_wbgrasp import scenario as scenario_module
+from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.scenario import Scenario, load_scenario, scenario_to_yaml
 
 OUR_SCHEMAS = [
@@ -90,3 +91,68 @@ def test_yaml_that_does_not_parse():
     """Broken YAML is a ValueError, not a crash."""
     with pytest.raises(ValueError):
         load_scenario(text="cylinder: {radius: [")
+
+
+def test_a_switch_probe_no_layer_gives_is_half_the_probes():
+    """Half the probes (20 of the default 40) unless a layer sets it."""
+    assert load_scenario().experiment.switch_probe == 20
+    assert load_scenario(text="experiment: {probes: 12}").experiment.switch_probe == 6
+    assert load_scenario(text="experiment: {probes: 1}").experiment.switch_probe == 1
+    dut = load_scenario(text="experiment: {probes: 12, switch_probe: 9}")
+    assert dut.experiment.switch_probe == 9
+
+
+def test_the_switch_probe_is_checked_only_where_proximal_distal_runs():
+    """A switch probe past the probes is refused only for proximal-distal."""
+    text = "experiment: {probes: 3, switch_probe: 4}"
+    with pytest.raises(ValueError, match=r"experiment\.switch_probe"):
+        load_scenario(text=text)
+    with pytest.raises(ValueError, match=r"experiment\.switch_probe"):
+        load_scenario(text=text, experiments=["palmar", "proximal-distal"])
+    dut = load_scenario(text=text, experiments=["palmar", "thumb-fingers"])
+    assert dut.experiment.switch_probe == 4
+
+
+def test_a_negative_seed_is_rejected():
+    """The seed seeds numpy's generator with (seed, trial): it must be >= 0."""
+    with pytest.raises(ValueError, match=r"^seed: -1: "):
+        load_scenario(text="seed: -1")
+
+
+@pytest.mark.parametrize("name", sorted(scenario_module.named_scenarios()))
+def test_every_named_scenario_loads_and_checks_against_the_robot(name):
+    """Each shipped scenario loads, passes validation and builds every experiment's
+    diagram; `paper` is the defaults."""
+    from drake_wbgrasp.experiments.simulation import TrialRunners
+
+    dut = scenario_module.validate_scenario(
+        scenario_module.scenario_from_layers([scenario_module.named_scenario(name)]))
+    TrialRunners().check(dut, EXPERIMENTS)
+    if name == "paper":
+        assert scenario_to_yaml(dut) == scenario_to_yaml(Scenario())
+
+
+def test_layers_apply_in_order_and_shortcuts_are_named_by_their_option():
+    """A file, then text, then a shortcut; an error in a shortcut names the option."""
+    from drake_wbgrasp.yaml_layers import YamlLayer, name_by_option, option_layer
+
+    layers = [YamlLayer(label="--scenario-text", option="--scenario-text",
+                        text="seed: 3\nexperiment: {trials: 7}"),
+              option_layer("--trials", "experiment.trials", "2"),
+              option_layer("--radius", "cylinder.radius", "3e-2")]
+    dut = scenario_module.scenario_from_layers(layers)
+    assert (dut.seed, dut.experiment.trials, dut.cylinder.radius) == (3, 2, 0.03)
+    with pytest.raises(ValueError) as info:
+        scenario_module.scenario_from_layers([option_layer("--trials", "experiment.trials",
+                                                           "many")])
+    assert info.value.line() == "error: --trials: many: a whole number"
+    zero = [option_layer("--trials", "experiment.trials", "0")]
+    with pytest.raises(ValueError) as info:
+        scenario_module.validate_scenario(scenario_module.scenario_from_layers(zero))
+    assert name_by_option(info.value, zero).line() == (
+        "error: --trials: 0: must be an integer >= 1")
+    # A shortcut's text cannot add keys: it is one plain word or a quoted string.
+    with pytest.raises(ValueError) as info:
+        scenario_module.scenario_from_layers(
+            [option_layer("--radius", "cylinder.radius", "0.04, length: 9")])
+    assert info.value.line().startswith("error: --radius: 0.04, length: 9: a number")
