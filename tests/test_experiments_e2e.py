@@ -1,7 +1,8 @@
-"""The real command end to end at small scale: `python -m drake_wbgrasp.experiments
-all --trials 2 --probes 6 --switch-probe 3 --workers 2`, in a subprocess, on the
-real simulation. Checks the files, their columns, and that every claim of the
-paper is computed (held or not, but not "not run").
+"""The real command end to end at small scale, in a subprocess, on the real
+simulation: `all --trials 2 --probes 6 --switch-probe 3 --workers 2` (the
+files, their columns, every claim of the paper computed, held or not but not
+"not run"); the newcomer's `--scenario-name smoke` (under a minute, with a
+progress bar); and experiments that do not switch, without --switch-probe.
 """
 
 from __future__ import annotations
@@ -11,28 +12,33 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-from drake_wbgrasp.experiments import analysis, cli
+from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.experiments import analysis, columns, records
 
 REPO = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def test_the_command_end_to_end(tmp_path):
-    out_dir = tmp_path / "results"
+def run_command(*args: str) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), *filter(None, [env.get("PYTHONPATH")])])
-    completed = subprocess.run(
-        [sys.executable, "-m", "drake_wbgrasp.experiments", "all", "--trials", "2",
-         "--probes", "6", "--switch-probe", "3", "--workers", "2", "--out", str(out_dir)],
-        cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "drake_wbgrasp.experiments", *args],
+                          cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_the_command_end_to_end(tmp_path):
+    out_dir = tmp_path / "results"
+    completed = run_command("all", "--trials", "2", "--probes", "6", "--switch-probe", "3",
+                            "--workers", "2", "--out", str(out_dir))
     assert completed.returncode == 0, completed.stderr
     assert completed.stdout == ""
     last = completed.stderr.strip().splitlines()[-1]
     assert last.startswith("6 trials in ") and "claims: C1=" in last, completed.stderr
 
-    assert {path.name for path in out_dir.iterdir()} == {*cli.OUTPUT_FILES, cli.RECORD_DIR}
+    assert {path.name for path in out_dir.iterdir()} == {*records.OUTPUT_FILES, records.RECORD_DIR}
     for name in ("fig3a.png", "fig3b.png", "fig4a.png", "fig4b.png", "compare.png"):
         data = (out_dir / name).read_bytes()
         assert data.startswith(PNG_MAGIC) and len(data) > 5000, name
@@ -40,9 +46,9 @@ def test_the_command_end_to_end(tmp_path):
     # probes.csv: its columns, 3 experiments x 2 trials x 6 probes, sorted, and
     # the opposition space of each probe as the experiment schedules it.
     with open(out_dir / "probes.csv", newline="") as stream:
-        assert tuple(next(csv.reader(stream))) == analysis.PROBE_COLUMNS
+        assert tuple(next(csv.reader(stream))) == columns.PROBE_COLUMNS
     probe_rows = analysis.read_csv(out_dir / "probes.csv")
-    keys = [(analysis.EXPERIMENTS.index(row["experiment"]), int(row["trial"]),
+    keys = [(EXPERIMENTS.index(row["experiment"]), int(row["trial"]),
              int(row["probe"])) for row in probe_rows]
     assert keys == [(e, t, p) for e in range(3) for t in range(2) for p in range(1, 7)]
     for row in probe_rows:
@@ -56,12 +62,12 @@ def test_the_command_end_to_end(tmp_path):
     # trials.csv: leading columns, the random start, the physics checks, wall_s.
     with open(out_dir / "trials.csv", newline="") as stream:
         header = next(csv.reader(stream))
-    assert header == [*cli.TRIAL_LEADING_COLUMNS, "yaw_deg", "tilt_x_deg", "tilt_y_deg",
+    assert header == [*columns.TRIAL_LEADING_COLUMNS, "yaw_deg", "tilt_x_deg", "tilt_y_deg",
                       "offset_along_m", "offset_across_m", "start_raise_m", "max_penetration_m",
                       "min_joint_limit_margin_rad", "untracked_contacts", "wall_s"]
     trial_rows = analysis.read_csv(out_dir / "trials.csv")
     assert [(row["experiment"], row["trial"], row["status"]) for row in trial_rows] == [
-        (name, str(trial), "ok") for name in analysis.EXPERIMENTS for trial in range(2)]
+        (name, str(trial), "ok") for name in EXPERIMENTS for trial in range(2)]
     # A trial's start depends on (seed, trial) alone: the same in every experiment.
     starts = {row["trial"]: row["yaw_deg"] for row in trial_rows
               if row["experiment"] == "palmar"}
@@ -87,3 +93,34 @@ def test_the_command_end_to_end(tmp_path):
                  "```yaml\nseed: 0\n"):
         assert text in report, text
     assert (out_dir / "scenario.yaml").read_text() in report
+
+
+def test_the_smoke_scenario_finishes_in_under_a_minute_with_a_progress_bar(tmp_path):
+    """`--scenario-name smoke`: every experiment, 2 trials x 4 probes, the switch at
+    half the probes; a progress bar on stderr that ends with every trial done."""
+    start = time.monotonic()
+    completed = run_command("--scenario-name", "smoke", "--out", str(tmp_path / "smoke"))
+    elapsed = time.monotonic() - start
+    assert completed.returncode == 0, completed.stderr
+    assert elapsed < 60, elapsed
+    bar = [line for line in completed.stderr.replace("\r", "\n").splitlines()
+           if line.startswith("trials:")]
+    assert bar and "6/6" in bar[-1] and "100%" in bar[-1], completed.stderr
+    summary = json.loads((tmp_path / "smoke" / "summary.json").read_text())
+    assert summary["scenario"] == {"seed": 0, "trials": 2, "probes": 4, "switch_probe": 2,
+                                   "cylinder_radius_m": 0.04}
+
+
+def test_experiments_that_do_not_switch_need_no_switch_probe(tmp_path):
+    """`palmar thumb-fingers --probes 12` runs without --switch-probe (it defaults to
+    half the probes, and only proximal-distal switches)."""
+    out_dir = tmp_path / "results"
+    completed = run_command("palmar", "thumb-fingers", "--trials", "1", "--probes", "12",
+                            "--workers", "2", "--out", str(out_dir))
+    assert completed.returncode == 0, completed.stderr
+    trial_rows = analysis.read_csv(out_dir / "trials.csv")
+    assert [(row["experiment"], row["status"]) for row in trial_rows] == [
+        ("palmar", "ok"), ("thumb-fingers", "ok")]
+    assert len(analysis.read_csv(out_dir / "probes.csv")) == 2 * 12
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["scenario"]["probes"] == 12 and summary["scenario"]["switch_probe"] == 6

@@ -1,17 +1,19 @@
-"""Reliability of `python -m drake_wbgrasp.experiments` (issue 7, and the Dask
-runner of issue 6), on the real simulation at small scale.
+"""Reliability of `python -m drake_wbgrasp.experiments` and its Dask executor,
+on the real simulation at small scale.
 
 One uninterrupted reference run (palmar, 3 trials x 3 probes, 1 worker) is
 made once; 2 workers, a run killed and resumed, a run whose workers die, and a
 Dask run must give the same probes.csv byte for byte, and the same trials.csv
 apart from its timing column. Bad input is checked case by case: exit 2, one
-line naming the field, nothing written.
+line naming the field, nothing written. Faults are injected through the
+runner factory the command takes (`main(..., runner_factory=...)`).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 import os
 import shutil
@@ -23,7 +25,9 @@ from pathlib import Path
 
 import pytest
 
-from drake_wbgrasp.experiments import analysis, cli
+from drake_wbgrasp.experiments import analysis, cli, columns, records, runner
+from drake_wbgrasp.experiments.simulation import TrialRunners
+from drake_wbgrasp.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_ARGS = ["palmar", "--trials", "3", "--probes", "3", "--switch-probe", "2",
@@ -49,7 +53,7 @@ def assert_same_results(out_dir: Path, reference: Path) -> None:
 
     def untimed(rows):
         return [{key: value for key, value in row.items()
-                 if key not in cli.TIMING_COLUMNS} for row in rows]
+                 if key not in columns.TIMING_COLUMNS} for row in rows]
 
     assert untimed(rows) == untimed(reference_rows)
 
@@ -73,7 +77,7 @@ def wait_for_records(process: subprocess.Popen, out_dir: Path, count: int,
     """Waits until `count` trials are in the run's record."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if len(list((out_dir / cli.RECORD_DIR).glob("palmar-*.json"))) >= count:
+        if len(list((out_dir / records.RECORD_DIR).glob("palmar-*.json"))) >= count:
             return
         if process.poll() is not None:
             pytest.fail(f"the run ended (status {process.returncode}) before "
@@ -92,10 +96,10 @@ def assert_files_whole(out_dir: Path) -> int:
     """The CSV files of an interrupted run parse, and every trial in them is
     whole; returns how many trials they hold."""
     header, trial_rows = read_trials(out_dir / "trials.csv")
-    assert header[:4] == list(cli.TRIAL_LEADING_COLUMNS)
+    assert header[:4] == list(columns.TRIAL_LEADING_COLUMNS)
     probe_rows = analysis.read_csv(out_dir / "probes.csv")
     with open(out_dir / "probes.csv", newline="") as stream:
-        assert tuple(next(csv.reader(stream))) == analysis.PROBE_COLUMNS
+        assert tuple(next(csv.reader(stream))) == columns.PROBE_COLUMNS
     for row in trial_rows:
         assert None not in row.values() and row["status"] == "ok", row
     in_trials = {analysis.trial_key(row) for row in trial_rows}
@@ -113,6 +117,25 @@ def reference(tmp_path_factory) -> Path:
     out_dir = tmp_path_factory.mktemp("reference") / "out"
     assert cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir)]) == 0
     return out_dir
+
+
+class _NoTrials:
+    """A checked runner whose trials must not run."""
+
+    def __init__(self, runner):
+        self.scenario = runner.scenario
+        self.diagram = runner.diagram
+
+    def run(self, experiment, trial):
+        pytest.fail(f"a trial ran: {experiment} {trial}")
+
+
+@dataclasses.dataclass(frozen=True)
+class NoTrials(TrialRunners):
+    """The real factory and checks; running a trial fails the test."""
+
+    def __call__(self, scenario_yaml):
+        return _NoTrials(super().__call__(scenario_yaml))
 
 
 # --- Bad input: exit 2, one line, nothing written. ----------------------------------
@@ -152,10 +175,11 @@ BAD_INPUT = [
      "error: --scenario: {tmp}/scenario.yaml: valid YAML (it does not parse at line 2"),
     ("scenario file missing", ["--scenario", "{tmp}/none.yaml"],
      "error: --scenario: {tmp}/none.yaml: an existing scenario YAML file"),
-    ("radius zero", ["--radius", "0"], "error: --radius: 0: a finite number > 0"),
-    ("radius negative", ["--radius", "-0.04"], "error: --radius: -0.04: a finite number > 0"),
-    ("radius not a number", ["--radius", "wide"], "error: --radius: wide: a finite number"),
-    ("radius NaN", ["--radius", "nan"], "error: --radius: nan: a finite number > 0"),
+    ("radius zero", ["--radius", "0"], "error: --radius: 0: must be a positive number"),
+    ("radius negative", ["--radius", "-0.04"],
+     "error: --radius: -0.04: must be a positive number"),
+    ("radius not a number", ["--radius", "wide"], "error: --radius: wide: a number"),
+    ("radius NaN", ["--radius", "nan"], "error: --radius: nan: must be a positive number"),
     ("radius zero, scenario", ["--scenario-text", "cylinder: {radius: 0}"],
      "error: cylinder.radius: 0.0: must be a positive number"),
     ("length zero", ["--scenario-text", "cylinder: {length: 0}"],
@@ -172,23 +196,25 @@ BAD_INPUT = [
      "error: plant_config.time_step: -0.004: must be a positive number"),
     ("time step not a number", ["--scenario-text", "plant_config: {time_step: fast}"],
      "error: plant_config.time_step: fast: a number (in --scenario-text)"),
-    ("trials zero", ["--trials", "0"], "error: --trials: 0: a whole number >= 1"),
-    ("trials negative", ["--trials", "-3"], "error: --trials: -3: a whole number >= 1"),
+    ("trials zero", ["--trials", "0"], "error: --trials: 0: must be an integer >= 1"),
+    ("trials negative", ["--trials", "-3"], "error: --trials: -3: must be an integer >= 1"),
     ("trials not a number", ["--trials", "many"], "error: --trials: many: a whole number"),
     ("trials zero, scenario", ["--scenario-text", "experiment: {trials: 0}"],
      "error: experiment.trials: 0: must be an integer >= 1"),
-    ("probes zero", ["--probes", "0"], "error: --probes: 0: a whole number >= 1"),
-    ("probes negative", ["--probes", "-1"], "error: --probes: -1: a whole number >= 1"),
+    ("probes zero", ["--probes", "0"], "error: --probes: 0: must be an integer >= 1"),
+    ("probes negative", ["--probes", "-1"], "error: --probes: -1: must be an integer >= 1"),
     ("probes not a number", ["--probes", "4.5"], "error: --probes: 4.5: a whole number"),
     ("probes not a number, scenario", ["--scenario-text", "experiment: {probes: x}"],
      "error: experiment.probes: x: a whole number (in --scenario-text)"),
     ("workers zero", ["--workers", "0"], "error: --workers: 0: a whole number >= 1"),
     ("workers negative", ["--workers", "-2"], "error: --workers: -2: a whole number >= 1"),
     ("workers not a number", ["--workers", "two"], "error: --workers: two: a whole number"),
-    ("switch probe zero", ["--switch-probe", "0"],
-     "error: --switch-probe: 0: a whole number >= 1"),
+    ("switch probe zero", ["--switch-probe", "0"], "error: --switch-probe: 0: must be in 1.."),
     ("switch probe above probes", ["--probes", "3", "--switch-probe", "4"],
-     "error: --switch-probe: 4: a whole number in 1..3"),
+     "error: --switch-probe: 4: must be in 1..3"),
+    ("seed negative", ["--seed", "-1"], "error: --seed: -1: must be an integer >= 0"),
+    ("scenario name unknown", ["--scenario-name", "huge"],
+     "error: --scenario-name: huge: one of paper, smoke"),
     ("switch probe above probes, scenario",
      ["--scenario-text", "experiment: {probes: 3, switch_probe: 4}"],
      "error: experiment.switch_probe: 4: must be in 1..3"),
@@ -222,8 +248,6 @@ BAD_INPUT = [
      "error: --overwrite: given with --resume: one or the other"),
     ("--dask with --workers", ["--dask", "tcp://127.0.0.1:9", "--workers", "2"],
      "error: --workers: 2: not used with --dask"),
-    ("--dask, no scheduler", ["--dask", "tcp://127.0.0.1:9"],
-     "error: --dask: tcp://127.0.0.1:9: the address of a running Dask scheduler"),
 ]
 
 
@@ -242,9 +266,7 @@ def _snapshot(folder: Path) -> dict:
 @pytest.mark.parametrize("case, argv, expected", BAD_INPUT,
                          ids=[case for case, _, _ in BAD_INPUT])
 def test_bad_input_is_one_line_exit_2_nothing_written(case, argv, expected, tmp_path,
-                                                     capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_execute", lambda *args, **kwargs: pytest.fail("it ran"))
-    monkeypatch.setattr(cli, "DASK_CONNECT_TIMEOUT_S", 0.5)
+                                                     capsys):
     (tmp_path / "bad.sdf").write_text(BAD_MODEL)
     (tmp_path / "a_file").write_text("keep")
     (tmp_path / "notes").mkdir()
@@ -252,14 +274,27 @@ def test_bad_input_is_one_line_exit_2_nothing_written(case, argv, expected, tmp_
     argv = [_expand(arg, tmp_path) for arg in argv]
     before = _snapshot(tmp_path)
     out = [] if "--out" in argv else ["--out", str(tmp_path / "out")]
-    experiments = [] if case == "unknown experiment" else ["palmar"]
-    status = cli.main([*experiments, *argv, *out])
+    # The switch probe is checked where proximal-distal runs.
+    experiments = ([] if case == "unknown experiment"
+                   else ["proximal-distal"] if "switch probe" in case else ["palmar"])
+    status = cli.main([*experiments, *argv, *out], runner_factory=NoTrials())
     captured = capsys.readouterr()
     lines = captured.err.strip().splitlines()
     assert status == 2 and len(lines) == 1, captured.err
     assert lines[0].startswith(expected.replace("{tmp}", str(tmp_path))), lines[0]
     assert captured.out == ""
     assert _snapshot(tmp_path) == before  # nothing written, nothing removed
+
+
+def test_dask_address_without_a_scheduler(tmp_path):
+    """An address where no scheduler listens is bad input, before anything is written."""
+    with pytest.raises(runner.InputError) as info:
+        runner.run(scenario=load_scenario(text="experiment: {trials: 1, probes: 1}"),
+                   experiments=["palmar"], out_dir=tmp_path / "out",
+                   dask="tcp://127.0.0.1:9", dask_timeout_s=0.5, runner_factory=NoTrials())
+    assert info.value.line().startswith(
+        "error: --dask: tcp://127.0.0.1:9: the address of a running Dask scheduler")
+    assert not (tmp_path / "out").exists()
 
 
 def test_bad_input_without_dask_installed(tmp_path, capsys, monkeypatch):
@@ -306,6 +341,8 @@ class FaultyRunner:
     def __init__(self, runner):
         self._runner = runner
         self._first = None
+        self.scenario = runner.scenario
+        self.diagram = runner.diagram
 
     def run(self, experiment, trial):
         if trial == 1:
@@ -319,22 +356,18 @@ class FaultyRunner:
         return dataclasses.replace(self._first, trial=trial, probes=probes)
 
 
-def test_failing_trials_are_recorded_left_out_and_counted(tmp_path, capsys, monkeypatch):
-    real_check = cli._check_simulation
-    monkeypatch.setattr(cli, "_check_simulation",
-                        lambda scenario, experiments: FaultyRunner(
-                            real_check(scenario, experiments)))
-    drawn = {}
-    real_write_figures = analysis.write_figures
+@dataclasses.dataclass(frozen=True)
+class FaultyRunners(TrialRunners):
+    """The real factory; its runners are FaultyRunner."""
 
-    def spy(rows, **kwargs):
-        rows = list(rows)
-        drawn.update(rows={analysis.trial_key(row) for row in rows}, failed=kwargs["failed"])
-        return real_write_figures(rows, **kwargs)
+    def __call__(self, scenario_yaml):
+        return FaultyRunner(super().__call__(scenario_yaml))
 
-    monkeypatch.setattr(analysis, "write_figures", spy)
+
+def test_failing_trials_are_recorded_left_out_and_counted(tmp_path, capsys):
     out_dir = tmp_path / "out"
-    status = cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir)])
+    status = cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir)],
+                      runner_factory=FaultyRunners())
     err = capsys.readouterr().err
     assert status == 1
     assert "error: 2 of 3 trials failed" in err and "injected fault" in err
@@ -345,7 +378,10 @@ def test_failing_trials_are_recorded_left_out_and_counted(tmp_path, capsys, monk
     assert rows[2]["message"] == "nan in net_force at probe 2"
     probe_rows = analysis.read_csv(out_dir / "probes.csv")
     assert len(probe_rows) == 6  # trial 2's probes are kept, trial 1 had none
-    assert drawn == {"rows": {("palmar", 0)}, "failed": {"palmar": 2}}
+    # Only trial 0 reaches the claims, the figures and the summary.
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["experiments"]["palmar"]["per_probe"]["n_trials"] == [1, 1, 1]
+    assert summary["experiments"]["palmar"]["trials_failed"] == 2
     report = (out_dir / "report.md").read_text()
     assert "2 of 3 trials failed" in report and "injected fault" in report
 
@@ -370,29 +406,40 @@ def test_physics_invariant_fails_trials_through_the_real_path(tmp_path, capsys):
 # --- Workers that die. --------------------------------------------------------------
 
 
-def dying_worker_main(connection, scenario_yaml):
-    """cli._worker_main, except that it kills itself (SIGKILL) when given
-    palmar trial 1: once if WBGRASP_TEST_DIE_ONCE names a marker file that
-    does not exist yet, else every time."""
-    runner, runner_error = cli._build_runner(scenario_yaml)
-    marker = os.environ.get("WBGRASP_TEST_DIE_ONCE")
-    while True:
-        job = connection.recv()
-        if job is None:
-            return
-        if tuple(job) == ("palmar", 1) and not (marker and Path(marker).exists()):
+class _DyingRunner:
+    """A runner that kills its process (SIGKILL) when given palmar trial 1: once
+    if WBGRASP_TEST_DIE_ONCE names a marker file that does not exist yet, else
+    every time."""
+
+    def __init__(self, runner):
+        self._runner = runner
+        self.scenario = runner.scenario
+        self.diagram = runner.diagram
+
+    def run(self, experiment, trial):
+        marker = os.environ.get("WBGRASP_TEST_DIE_ONCE")
+        if (experiment, trial) == ("palmar", 1) and not (marker and Path(marker).exists()):
             if marker:
                 Path(marker).write_text("died")
             os.kill(os.getpid(), signal.SIGKILL)
-        connection.send(cli._run_one(runner, runner_error, *job))
+        return self._runner.run(experiment, trial)
+
+
+@dataclasses.dataclass(frozen=True)
+class DyingRunners(TrialRunners):
+    """The real factory, its runners wrapped in _DyingRunner (picklable: the
+    spawned workers import this module)."""
+
+    def __call__(self, scenario_yaml):
+        return _DyingRunner(super().__call__(scenario_yaml))
 
 
 def test_a_killed_worker_is_replaced_and_its_trial_rerun(reference, tmp_path, capsys,
                                                          monkeypatch):
-    monkeypatch.setattr(cli, "_worker_main", dying_worker_main)
     monkeypatch.setenv("WBGRASP_TEST_DIE_ONCE", str(tmp_path / "died"))
     out_dir = tmp_path / "out"
-    assert cli.main([*REFERENCE_ARGS, "--workers", "2", "--out", str(out_dir)]) == 0
+    assert cli.main([*REFERENCE_ARGS, "--workers", "2", "--out", str(out_dir)],
+                    runner_factory=DyingRunners()) == 0
     err = capsys.readouterr().err
     assert ("warning: a worker process died (exit code -9) running palmar trial 1; "
             "running it again") in err
@@ -402,17 +449,16 @@ def test_a_killed_worker_is_replaced_and_its_trial_rerun(reference, tmp_path, ca
 
 def test_a_trial_that_keeps_killing_its_worker_is_lost_then_resumed(
         reference, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_worker_main", dying_worker_main)
     monkeypatch.delenv("WBGRASP_TEST_DIE_ONCE", raising=False)
     out_dir = tmp_path / "out"
-    assert cli.main([*REFERENCE_ARGS, "--workers", "2", "--out", str(out_dir)]) == 1
+    assert cli.main([*REFERENCE_ARGS, "--workers", "2", "--out", str(out_dir)],
+                    runner_factory=DyingRunners()) == 1
     err = capsys.readouterr().err
     assert "recording it as lost" in err and "1 lost with their worker" in err
     _, rows = read_trials(out_dir / "trials.csv")
     assert [row["status"] for row in rows] == ["ok", "failed", "ok"]
     assert rows[1]["message"] == ("its worker process died (exit code -9) on each of 2 "
                                   "attempts; --resume runs it again")
-    monkeypatch.undo()
     assert cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir),
                      "--resume"]) == 0
     assert "resuming: 2 of 3 trials already done, 1 to run" in capsys.readouterr().err
@@ -431,7 +477,7 @@ def test_killed_run_keeps_finished_trials_and_resume_matches(reference, tmp_path
     wait_for_records(process, out_dir, 1)
     process.send_signal(signal.SIGKILL)
     process.wait(30)
-    kept = len(list((out_dir / cli.RECORD_DIR).glob("palmar-*.json")))
+    kept = len(list((out_dir / records.RECORD_DIR).glob("palmar-*.json")))
     assert 1 <= kept < 3
     assert assert_files_whole(out_dir) <= kept
     assert cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir)]) == 2
@@ -440,8 +486,8 @@ def test_killed_run_keeps_finished_trials_and_resume_matches(reference, tmp_path
                      "--resume"]) == 0
     assert f"resuming: {kept} of 3 trials already done" in capsys.readouterr().err
     assert_same_results(out_dir, reference)
-    assert sorted(path.name for path in (out_dir / cli.RECORD_DIR).iterdir()) == sorted(
-        [cli.LOCK, cli.MANIFEST, *(f"palmar-{trial:05d}.json" for trial in range(3))])
+    assert sorted(path.name for path in (out_dir / records.RECORD_DIR).iterdir()) == sorted(
+        [records.LOCK, records.MANIFEST, *(f"palmar-{trial:05d}.json" for trial in range(3))])
 
 
 def test_sigterm_stops_workers_keeps_trials_and_resume_matches(reference, tmp_path, capsys):
@@ -471,11 +517,11 @@ def test_sigterm_stops_workers_keeps_trials_and_resume_matches(reference, tmp_pa
     assert_same_results(out_dir, reference)
 
 
-def test_resume_of_a_finished_run_runs_nothing(reference, tmp_path, capsys, monkeypatch):
+def test_resume_of_a_finished_run_runs_nothing(reference, tmp_path, capsys):
     out_dir = tmp_path / "out"
     shutil.copytree(reference, out_dir)
-    monkeypatch.setattr(cli, "_run_one", lambda *args: pytest.fail("a trial ran"))
-    assert cli.main([*REFERENCE_ARGS, "--out", str(out_dir), "--resume"]) == 0
+    assert cli.main([*REFERENCE_ARGS, "--out", str(out_dir), "--resume"],
+                    runner_factory=NoTrials()) == 0
     assert "resuming: 3 of 3 trials already done, 0 to run" in capsys.readouterr().err
     assert_same_results(out_dir, reference)
     assert (out_dir / "report.md").exists()
@@ -494,7 +540,7 @@ def test_two_workers_give_the_same_files_as_one(reference, tmp_path, capsys):
     header, _ = read_trials(out_dir / "trials.csv")
     assert [column for column in header if "wall" in column or column.endswith("_s")] == [
         "wall_s"]
-    assert "sim_time" in analysis.PROBE_COLUMNS  # simulated, hence deterministic
+    assert "sim_time" in columns.PROBE_COLUMNS  # simulated, hence deterministic
 
 
 def test_dask_local_cluster_gives_the_same_files(reference, tmp_path, capsys, monkeypatch):

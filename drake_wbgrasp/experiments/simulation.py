@@ -1,0 +1,131 @@
+"""The trial runners of a run, and the checks only the simulation can make.
+
+`TrialRunners` is the runner factory a run uses by default: called with the
+scenario as YAML it builds a `drake_wbgrasp.trial.TrialRunner` (with viewer
+options, a `visualization.VisualizedTrialRunner` that draws the trials live
+in Meshcat and/or records one HTML replay per trial); `check` tests a
+scenario against the robot before anything is written. Another factory (a
+test's fake) needs the same two methods; a factory that runs on workers must
+be picklable and hashable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from collections.abc import Sequence
+from pathlib import Path
+
+from drake_wbgrasp.errors import InputError, one_line, prefixed_input_error
+
+
+@dataclasses.dataclass(frozen=True)
+class ViewerOptions:
+    """How trials are shown: both force them into one process (one viewer).
+
+    Attributes:
+        meshcat: draw the trials live in Meshcat.
+        record_dir: write a self-contained HTML replay of each trial here.
+    """
+
+    meshcat: bool = False
+    record_dir: Path | None = None
+
+    @property
+    def enabled(self) -> bool:
+        """Whether trials are drawn at all."""
+        return self.meshcat or self.record_dir is not None
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialRunners:
+    """Builds a run's trial runners from the scenario's YAML.
+
+    Attributes:
+        viewer: how the trials are shown (default: not at all).
+    """
+
+    viewer: ViewerOptions = ViewerOptions()
+
+    def __call__(self, scenario_yaml: str):
+        """A runner for the scenario (its diagrams are built on first use)."""
+        from drake_wbgrasp.scenario import load_scenario
+        from drake_wbgrasp.trial import TrialRunner
+
+        # The command has checked it, for the experiments it runs.
+        scenario = load_scenario(text=scenario_yaml, experiments=())
+        if self.viewer.enabled:
+            from drake_wbgrasp.visualization import VisualizedTrialRunner
+
+            return VisualizedTrialRunner(scenario, record_dir=self.viewer.record_dir)
+        return TrialRunner(scenario)
+
+    def check(self, scenario, experiments: Sequence[str]):
+        """Checks what only the simulation can: the opposition spaces and
+        metric regions against the robot's tactile regions, each
+        experiment's schedule, the model (by building each experiment's
+        diagram once) and the start pose.
+
+        Returns:
+            The runner it built, with its diagrams (reused when the trials
+            run in this process).
+
+        Raises:
+            InputError: naming the field at fault.
+        """
+        from pydrake.systems.framework import DiagramBuilder
+
+        from drake_wbgrasp.diagram import experiment_schedule, validate_regions
+        from drake_wbgrasp.scenario import scenario_to_yaml
+        from drake_wbgrasp.scene import add_scene
+
+        validate_regions(scenario)
+        for experiment in experiments:
+            try:
+                experiment_schedule(scenario, experiment)
+            except ValueError as error:
+                raise prefixed_input_error(error, "opposition_spaces") from None
+        try:
+            add_scene(DiagramBuilder(), scenario)
+        except Exception as error:  # Drake's parser raises RuntimeError or ValueError.
+            raise _model_error(scenario.model_url, error) from None
+        # Built from the YAML, as every worker's runner is: all run the same text.
+        runner = self(scenario_to_yaml(scenario))
+        for experiment in experiments:
+            _check_diagram(runner, experiment)
+        return runner
+
+
+def _model_error(model_url: str, error: BaseException) -> InputError:
+    detail = one_line(error)
+    prefix = f"model_url: {model_url!r}: "
+    detail = detail[len(prefix):] if detail.startswith(prefix) else detail
+    detail = detail[len("error: "):] if detail.startswith("error: ") else detail
+    return InputError("model_url", model_url,
+                      f"a model file that exists and parses ({detail})")
+
+
+def _check_diagram(runner, experiment: str) -> None:
+    """Builds the experiment's diagram and poses trial 0's start (the start
+    pose's geometry: e.g. a vertical cylinder has no top)."""
+    from drake_wbgrasp.trial import sample_initial_condition, start_palm_pose
+
+    try:
+        grasp = runner.diagram(experiment)
+        start_palm_pose(runner.scenario, sample_initial_condition(runner.scenario, 0),
+                        grasp.hand.palm_pad_points.mean(axis=0))
+    except Exception as error:
+        raise prefixed_input_error(error, "scenario") from None
+
+
+def physics_limits(scenario) -> dict[str, str]:
+    """Words on the bounds a trial enforces, for the report's physics table."""
+    limits = {}
+    bound = getattr(scenario, "max_penetration", None)
+    if isinstance(bound, numbers.Real):
+        limits["max_penetration_m"] = f"a trial fails above {bound:g} (max_penetration)"
+    from drake_wbgrasp.trial import JOINT_LIMIT_TOLERANCE
+
+    limits["min_joint_limit_margin_rad"] = (
+        f"a trial fails below -{JOINT_LIMIT_TOLERANCE:g} (past a limit)")
+    return limits
