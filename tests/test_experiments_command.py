@@ -9,7 +9,6 @@ import dataclasses
 import json
 import math
 import random
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -17,19 +16,7 @@ import pytest
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, cli, columns, records, runner
 from drake_wbgrasp.scenario import load_scenario, scenario_to_yaml
-
-
-@dataclass
-class FakeTrialResult:
-    experiment: str
-    trial: int
-    status: str
-    message: str
-    wall_s: float
-    initial_condition: dict
-    physics: dict
-    probes: list
-
+from drake_wbgrasp.trial import TrialResult
 
 FAILED_JOB = ("thumb-fingers", 1)
 FAILED_FORCE = 99.0  # only the failed trial has it: must not reach the figures
@@ -70,7 +57,7 @@ class FakeTrialRunner:
             rows = rows[:2]
             for row in rows:
                 row["net_force"] = FAILED_FORCE
-        return FakeTrialResult(
+        return TrialResult(
             experiment=experiment, trial=trial, status=status, message=message,
             wall_s=float(rng.random()),
             initial_condition={"yaw_deg": 360 * rng.random(),
