@@ -172,6 +172,10 @@ def test_the_switch_probe_is_checked_only_where_proximal_distal_runs(tmp_path, c
     capsys.readouterr()
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert summary["scenario"]["switch_probe"] == 20
+    argv[argv.index("20")] = "0"
+    assert cli.main(["palmar", *argv, "--out", str(tmp_path / "c")],
+                    runner_factory=FakeRunners()) == 0
+    capsys.readouterr()
 
 
 # --- The writing path. -------------------------------------------------------------------

@@ -17,7 +17,8 @@ see docs/scaling.md). An interrupted run is finished with ``--resume``
     report       summary.json and report.md.
     compare      two results folders side by side (`python -m ...compare A B`).
 
-Only cli, runner, executors (its local pool) and simulation need drake.
+Importing the package needs no drake; loading a scenario and running trials
+do (`simulation`, `drake_wbgrasp.scenario`).
 """
 
 from drake_wbgrasp.errors import InputError

@@ -338,9 +338,11 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
     trial_rows = analysis.read_csv(out_dir / "trials.csv")
     rows = analysis.select_ok(analysis.read_csv(out_dir / "probes.csv"), trial_rows)
     failed = analysis.failed_counts(trial_rows)
-    # A run without proximal-distal may have its switch probe past its probes:
-    # the claims then read the paper's probe 20 as the last probe.
-    claims = compute_claims(rows, probes=probes, switch_probe=min(switch_probe, probes))
+    # A run without proximal-distal may have any switch probe (it is checked
+    # only where proximal-distal runs): the claims read the paper's probe 20
+    # as the nearest probe the run has.
+    claims = compute_claims(rows, probes=probes,
+                            switch_probe=max(1, min(switch_probe, probes)))
     figures = write_figures(rows, out_dir=out_dir, experiments=plan.experiments,
                             probes=probes, switch_probe=switch_probe, failed=failed,
                             radius_m=plan.scenario.cylinder.radius)
