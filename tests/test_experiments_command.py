@@ -9,6 +9,8 @@ import dataclasses
 import json
 import math
 import random
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -342,3 +344,27 @@ def test_the_viewer_options_choose_the_runner_factory():
     dut = TrialRunners(ViewerOptions(record_dir=None, meshcat=True))
     assert dut.viewer.enabled and not TrialRunners().viewer.enabled
     assert hash(dut) == hash(dataclasses.replace(dut))  # a worker cache key
+
+
+def test_a_folder_another_process_is_writing_is_refused(tmp_path, capsys):
+    """While another process holds the run's lock, the folder is bad input."""
+    out_dir = tmp_path / "out"
+    assert cli.main([*ARGS, "--workers", "1", "--out", str(out_dir)],
+                    runner_factory=FakeRunners()) == 1
+    capsys.readouterr()
+    lock = out_dir / records.RECORD_DIR / records.LOCK
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import filelock, sys, time; lock = filelock.FileLock("
+         f"{str(lock)!r}); lock.acquire(); print('held', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert cli.main([*ARGS, "--workers", "1", "--out", str(out_dir), "--resume"],
+                        runner_factory=FakeRunners()) == 2
+        line = capsys.readouterr().err.strip()
+        assert line.startswith(f"error: --out: {out_dir}: a folder no other run is writing")
+    finally:
+        holder.kill()
+        holder.wait()
+    assert cli.main([*ARGS, "--workers", "1", "--out", str(out_dir), "--resume"],
+                    runner_factory=FakeRunners()) == 1

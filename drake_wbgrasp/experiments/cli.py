@@ -183,6 +183,8 @@ def main(argv: Sequence[str] | None = None, *, runner_factory=None) -> int:
         The exit status: 0 all trials succeeded, 1 some failed, 2 bad input,
         130 or 143 interrupted by SIGINT or SIGTERM.
     """
+    # drake's YAML reader, imported once a run is built: importing the package,
+    # and --help, need no drake.
     from drake_wbgrasp.scenario import scenario_from_layers
     from drake_wbgrasp.yaml_layers import name_by_option
 

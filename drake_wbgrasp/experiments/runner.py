@@ -166,6 +166,7 @@ class Plan:
 def prepare(*, scenario, experiments, out_dir, workers, resume, overwrite, dask,
             runner_factory, dask_timeout_s: float = DASK_CONNECT_TIMEOUT_S) -> Plan:
     """Every check, in order; nothing is written. Raises InputError."""
+    # Imported here, as in cli.main: importing the package needs no drake.
     from drake_wbgrasp.scenario import scenario_to_yaml, validate_scenario
 
     selected = select_experiments(experiments)
