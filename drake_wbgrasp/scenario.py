@@ -279,6 +279,50 @@ class ExperimentConfig:
 
 
 @dataclass(kw_only=True)
+class HoldTestConfig:
+    """The physical hold test after a trial's last probe (`hold_test`): the
+    object set free, the hand keeping its last command plus a squeeze, and
+    the object's weight applied along each axis of its frame in turn.
+
+    Attributes:
+        enabled: whether a run performs the hold test after each trial.
+        mass_kg: the object's mass, kg; its weight (mass times the plant's
+            gravity, 9.81 m/s^2) is the load of each direction's hold.
+        squeeze_rad: added to the last command of each closing hand joint,
+            along its closing direction (`scene.CLOSING_DIRECTION`), rad;
+            the arm and the other hand joints keep their last command.
+        settle_s: time the hand squeezes with the object held still before
+            it is set free, s.
+        duration_s: how long each direction's hold lasts, s.
+        max_translation_m: a direction holds if the object's centre moves
+            less than this from where it was set free, m.
+        max_rotation_deg: ... and the object turns less than this, degrees.
+        ramp_rate_n_per_s: the slip test's load grows from 0 at this rate,
+            N/s, until the object slips (the thresholds above) or the load
+            reaches max_force_n.
+        max_force_n: the slip test's largest load, N: a direction that
+            resists it reports it as its slip force.
+    """
+
+    # [ours] The slip force rises with the ramp's rate (the object's inertia
+    # and the contacts' damping resist a fast ramp): on one thumb-fingers
+    # grasp (2 probes, trial 0) its +x slip force was 26.2, 28.0 and 29.5 N
+    # at 10, 25 and 50 N/s. 20 N/s up to 40 N (8 times the default weight)
+    # keeps each ramp within 2 s of sim; the median over 6 directions of
+    # that grasp was about 27 N.
+
+    enabled: bool = False
+    mass_kg: float = 0.5
+    squeeze_rad: float = 0.1
+    settle_s: float = 0.2
+    duration_s: float = 1.0
+    max_translation_m: float = 0.005
+    max_rotation_deg: float = 5.0
+    ramp_rate_n_per_s: float = 20.0
+    max_force_n: float = 40.0
+
+
+@dataclass(kw_only=True)
 class Scenario:
     """Everything one run needs.
 
@@ -304,6 +348,7 @@ class Scenario:
             the contacts of the paper's Fig. 2 (the two palm pads, the thumb
             tip and the fingertips). The logger also records the same over
             every region in touch (columns *_all).
+        hold_test: the physical hold test after the last probe.
     """
 
     seed: int = 0
@@ -319,6 +364,7 @@ class Scenario:
     metric_regions: list[str] = field(default_factory=lambda: [
         "palm_thumb_base", "palm_finger_base", "thumb_distal", "index_distal",
         "middle_distal", "ring_distal", "little_distal"])
+    hold_test: HoldTestConfig = field(default_factory=HoldTestConfig)
 
 
 def _check_positive(path: str, value) -> None:
@@ -364,7 +410,22 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if len(scenario.opposition_spaces) < 1:
         raise ValueError("opposition_spaces: []: at least one opposition space is needed")
     _check_positive("max_penetration", scenario.max_penetration)
+    _validate_hold_test(scenario.hold_test)
     return scenario
+
+
+#: Hold-test fields for which 0 is meaningful (no squeeze, no settling).
+_HOLD_TEST_ZERO_ALLOWED = ("squeeze_rad", "settle_s")
+
+
+def _validate_hold_test(config: HoldTestConfig) -> None:
+    if not isinstance(config.enabled, bool):
+        raise ValueError(f"hold_test.enabled: {config.enabled!r}: must be true or false")
+    for f in dataclasses.fields(HoldTestConfig):
+        if f.name == "enabled":
+            continue
+        check = _check_non_negative if f.name in _HOLD_TEST_ZERO_ALLOWED else _check_positive
+        check(f"hold_test.{f.name}", getattr(config, f.name))
 
 
 def _load_step(result, *, filename=None, data=None):

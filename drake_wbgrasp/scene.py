@@ -104,15 +104,22 @@ class Scene:
     model_path: str  # the robot model's file, resolved by the parser's package map
 
 
-def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig) -> str:
+def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig,
+                  floating_mass: float | None = None) -> str:
     instance = plant.AddModelInstance("object")
     # Welded: the paper's object does not move, so its inertia plays no role.
+    # Floating (the hold test): a solid cylinder of the given mass, kg, at
+    # the same default pose, its gravity off (the test applies its weight).
     body = plant.AddRigidBody(
         "cylinder", instance,
-        SpatialInertia(1.0, np.zeros(3), UnitInertia.SolidCylinder(
-            config.radius, config.length, [0, 0, 1])))
+        SpatialInertia(1.0 if floating_mass is None else floating_mass, np.zeros(3),
+                       UnitInertia.SolidCylinder(config.radius, config.length, [0, 0, 1])))
     X_WC = RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), config.position)
-    plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WC)
+    if floating_mass is None:
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WC)
+    else:
+        plant.SetDefaultFloatingBaseBodyPose(body, X_WC)
+        plant.set_gravity_enabled(instance, False)
     shape = Cylinder(config.radius, config.length)
     props = ProximityProperties()
     AddRigidHydroelasticProperties(config.mesh_resolution_hint, props)
@@ -123,8 +130,16 @@ def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig) -> str:
     return body.name()
 
 
-def add_scene(builder: DiagramBuilder, scenario: Scenario) -> Scene:
+def add_scene(builder: DiagramBuilder, scenario: Scenario, *,
+              floating_object: bool = False) -> Scene:
     """Adds the plant and scene graph (finalized) to `builder`.
+
+    Args:
+        builder: where to add them.
+        scenario: the run's scenario.
+        floating_object: if True the cylinder is a free body of mass
+            `scenario.hold_test.mass_kg` with its gravity off, at the same
+            default pose, instead of welded to the world (the hold test).
 
     Raises:
         ValueError: the model file is missing, does not parse, or lacks a
@@ -141,7 +156,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario) -> Scene:
     except (RuntimeError, ValueError) as error:
         first = str(error).strip().splitlines()[0]
         raise ValueError(f"model_url: {scenario.model_url!r}: {first}") from None
-    cylinder = _add_cylinder(plant, scenario.cylinder)
+    cylinder = _add_cylinder(plant, scenario.cylinder,
+                             scenario.hold_test.mass_kg if floating_object else None)
     plant.set_gravity_enabled(robot, False)
     plant.Finalize()
 
