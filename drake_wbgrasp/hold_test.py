@@ -236,8 +236,8 @@ class HoldTester:
     Args:
         scenario: the run's scenario (its hold_test, cylinder, plant config
             and max_penetration).
-        meshcat: if given, a MeshcatVisualizer draws the diagram (for
-            `replay`).
+        meshcat: if given, a MeshcatVisualizer for `replay`, which publishes
+            its frames itself (the runs do not publish: a period of 1e6 s).
     """
 
     def __init__(self, scenario: Scenario, *, meshcat=None):
@@ -251,9 +251,10 @@ class HoldTester:
                         plant.get_applied_spatial_force_input_port())
         self.meshcat = meshcat
         if meshcat is not None:
-            from pydrake.geometry import MeshcatVisualizer
+            from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-            MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
+            MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat,
+                                           MeshcatVisualizerParams(publish_period=1e6))
         self.diagram = builder.Build()
         self.diagram.set_name("hold_test")
         # The actuated joints in the desired state's order (actuator order).

@@ -19,9 +19,9 @@ NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
 CELL_TIMEOUT = 120
 
 
-def test_the_four_walkthroughs_are_there():
-    """notebooks/ holds the four walkthroughs of issue 5."""
-    assert [path.name[:3] for path in NOTEBOOKS] == ["01_", "02_", "03_", "04_"]
+def test_the_walkthroughs_are_there():
+    """notebooks/ holds the four walkthroughs of issue 5 and issue 15's fifth."""
+    assert [path.name[:3] for path in NOTEBOOKS] == ["01_", "02_", "03_", "04_", "05_"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
