@@ -26,7 +26,10 @@ its closing direction), the arm keeps its command.
      from 0 at ramp_rate_n_per_s up to max_force_n; the run stops at the
      first step past either threshold. The slip force is the largest load
      resisted (the load of the last step within them; max_force_n if it
-     never slipped).
+     never slipped). A faster ramp reads more: on one thumb-fingers grasp
+     (trial 0, 2 probes) +x slipped at 26.2, 28.0 and 29.5 N at 10, 25 and
+     50 N/s (the object's inertia and the contacts' damping resist a fast
+     ramp).
 Every step is watched as in the trials: NaN, penetration (the logger's
 exact box-in-cylinder depth, at the object's current pose), joint limits;
 a violation ends the test with status "failed".

@@ -304,13 +304,6 @@ class HoldTestConfig:
             resists it reports it as its slip force.
     """
 
-    # [ours] The slip force rises with the ramp's rate (the object's inertia
-    # and the contacts' damping resist a fast ramp): on one thumb-fingers
-    # grasp (2 probes, trial 0) its +x slip force was 26.2, 28.0 and 29.5 N
-    # at 10, 25 and 50 N/s. 20 N/s up to 40 N (8 times the default weight)
-    # keeps each ramp within 2 s of sim; the median over 6 directions of
-    # that grasp was about 27 N.
-
     enabled: bool = False
     mass_kg: float = 0.5
     squeeze_rad: float = 0.1
@@ -318,6 +311,8 @@ class HoldTestConfig:
     duration_s: float = 1.0
     max_translation_m: float = 0.005
     max_rotation_deg: float = 5.0
+    # [ours] A faster ramp reads a higher slip force (see hold_test.py);
+    # 20 N/s up to 40 N (8 weights) keeps each ramp within 2 s of sim.
     ramp_rate_n_per_s: float = 20.0
     max_force_n: float = 40.0
 
@@ -410,22 +405,13 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if len(scenario.opposition_spaces) < 1:
         raise ValueError("opposition_spaces: []: at least one opposition space is needed")
     _check_positive("max_penetration", scenario.max_penetration)
-    _validate_hold_test(scenario.hold_test)
+    hold = scenario.hold_test
+    if not isinstance(hold.enabled, bool):
+        raise ValueError(f"hold_test.enabled: {hold.enabled!r}: must be true or false")
+    for f in dataclasses.fields(HoldTestConfig)[1:]:  # after enabled; 0 squeeze or settling
+        check = _check_non_negative if f.name in ("squeeze_rad", "settle_s") else _check_positive
+        check(f"hold_test.{f.name}", getattr(hold, f.name))
     return scenario
-
-
-#: Hold-test fields for which 0 is meaningful (no squeeze, no settling).
-_HOLD_TEST_ZERO_ALLOWED = ("squeeze_rad", "settle_s")
-
-
-def _validate_hold_test(config: HoldTestConfig) -> None:
-    if not isinstance(config.enabled, bool):
-        raise ValueError(f"hold_test.enabled: {config.enabled!r}: must be true or false")
-    for f in dataclasses.fields(HoldTestConfig):
-        if f.name == "enabled":
-            continue
-        check = _check_non_negative if f.name in _HOLD_TEST_ZERO_ALLOWED else _check_positive
-        check(f"hold_test.{f.name}", getattr(config, f.name))
 
 
 def _load_step(result, *, filename=None, data=None):
