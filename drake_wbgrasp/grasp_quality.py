@@ -46,9 +46,11 @@ How they are computed:
     the origin strictly inside: QhullError means not in force closure (no
     joggling, 'QJ', which would invent a thin hull).
   * eps_1 inside: the least distance from the origin to a facet's plane,
-    min(-b) over the hull's facets n.x + b <= 0 (FRoGGeR's metrics.py
-    computes it so; Dex-Net's quality.py takes the least distance to each
-    facet's simplex, which is the same for a point inside).
+    min(-b) over the hull's facets n.x + b <= 0 (FRoGGeR computes it so,
+    frogger/metrics.py ferrari_canny_L1; Dex-Net takes the least distance
+    to each facet's simplex by a QP, dexnet/grasping/quality.py, which is
+    the same for a point inside). Cross-checked (read, not copied) in
+    tests/test_grasp_quality.py against both, on random grasps.
   * Distance to the hull from outside: the least-norm point of the hull,
     by non-negative least squares: min |W^T l|^2 + s^2 (1^T l - 1)^2 over
     l >= 0 has the solution l = sigma * l*, where l* are the convex weights
