@@ -194,15 +194,16 @@ class HoldFailure(RuntimeError):
 class _Watch:
     """Per-step measurements of one run (the simulator's monitor)."""
 
-    def __init__(self, tester: HoldTester, context, X_WO0: RigidTransform, *,
+    def __init__(self, tester: HoldTester, X_WO0: RigidTransform, *,
                  stop_on_slip: bool, trace: list | None):
-        self.tester, self.context = tester, context
+        self.tester = tester
         self.p0, self.R0 = X_WO0.translation(), X_WO0.rotation().matrix()
         self.stop_on_slip = stop_on_slip
         self.translation = self.rotation = 0.0
         self.slipped, self.resisted = False, 0.0
         self.failure = ""
         self.trace = trace
+        self.elapsed = 0.0  # sim time of the run, s (set when it ends)
 
     def __call__(self, root_context) -> EventStatus:
         tester = self.tester
@@ -421,7 +422,7 @@ class HoldTester:
     def _advance(self, context, duration, X_WO, *, stop_on_slip, trace) -> _Watch:
         simulator = self._simulator
         simulator.reset_context(context)
-        watch = _Watch(self, context, X_WO, stop_on_slip=stop_on_slip, trace=trace)
+        watch = _Watch(self, X_WO, stop_on_slip=stop_on_slip, trace=trace)
         simulator.set_monitor(watch)
         begin = context.get_time()
         simulator.Initialize()
