@@ -124,7 +124,9 @@ class DirectionResult:
             pose at release during the hold (which stops at a slip, so a
             value past the threshold is where the slip was seen), m.
         rotation_deg: the largest rotation from that pose, degrees.
-        slip_force_n: the largest load resisted on the ramp, N.
+        slip_force_n: the largest load resisted on the ramp, N (read at
+            each step's end, so to within one step's increase: 0.2 N at
+            20 N/s and 10 ms).
         slipped: whether the ramp ended in a slip (False: it reached
             max_force_n).
     """
