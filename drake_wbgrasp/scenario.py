@@ -305,6 +305,45 @@ class ExperimentConfig:
 
 
 @dataclass(kw_only=True)
+class HoldTestConfig:
+    """The physical hold test after a trial's last probe (`hold_test`): the
+    object set free, the hand keeping its last command plus a squeeze, and
+    the object's weight applied along each axis of its frame in turn.
+
+    Attributes:
+        enabled: whether a run performs the hold test after each trial.
+        mass_kg: the object's mass, kg; its weight (mass times the plant's
+            gravity, 9.81 m/s^2) is the load of each direction's hold.
+        squeeze_rad: added to the last command of each closing hand joint,
+            along its closing direction (`scene.CLOSING_DIRECTION`), rad;
+            the arm and the other hand joints keep their last command.
+        settle_s: time the hand squeezes with the object held still before
+            it is set free, s.
+        duration_s: how long each direction's hold lasts, s.
+        max_translation_m: a direction holds if the object's centre moves
+            less than this from where it was set free, m.
+        max_rotation_deg: ... and the object turns less than this, degrees.
+        ramp_rate_n_per_s: the slip test's load grows from 0 at this rate,
+            N/s, until the object slips (the thresholds above) or the load
+            reaches max_force_n.
+        max_force_n: the slip test's largest load, N: a direction that
+            resists it reports it as its slip force.
+    """
+
+    enabled: bool = False
+    mass_kg: float = 0.5
+    squeeze_rad: float = 0.1
+    settle_s: float = 0.2
+    duration_s: float = 1.0
+    max_translation_m: float = 0.005
+    max_rotation_deg: float = 5.0
+    # [ours] A faster ramp reads a higher slip force (see hold_test.py);
+    # 20 N/s up to 40 N (8 weights) keeps each ramp within 2 s of sim.
+    ramp_rate_n_per_s: float = 20.0
+    max_force_n: float = 40.0
+
+
+@dataclass(kw_only=True)
 class Scenario:
     """Everything one run needs.
 
@@ -330,6 +369,7 @@ class Scenario:
             the contacts of the paper's Fig. 2 (the two palm pads, the thumb
             tip and the fingertips). The logger also records the same over
             every region in touch (columns *_all).
+        hold_test: the physical hold test after the last probe.
     """
 
     seed: int = 0
@@ -345,6 +385,7 @@ class Scenario:
     metric_regions: list[str] = field(default_factory=lambda: [
         "palm_thumb_base", "palm_finger_base", "thumb_distal", "index_distal",
         "middle_distal", "ring_distal", "little_distal"])
+    hold_test: HoldTestConfig = field(default_factory=HoldTestConfig)
 
 
 def _check_positive(path: str, value) -> None:
@@ -432,6 +473,12 @@ def validate_scenario(scenario: Scenario, *,
     if len(scenario.opposition_spaces) < 1:
         raise InputError("opposition_spaces", "[]", "at least one opposition space is needed")
     _check_positive("max_penetration", scenario.max_penetration)
+    hold = scenario.hold_test
+    if not isinstance(hold.enabled, bool):
+        raise ValueError(f"hold_test.enabled: {hold.enabled!r}: must be true or false")
+    for f in dataclasses.fields(HoldTestConfig)[1:]:  # after enabled; 0 squeeze or settling
+        check = _check_non_negative if f.name in ("squeeze_rad", "settle_s") else _check_positive
+        check(f"hold_test.{f.name}", getattr(hold, f.name))
     return scenario
 
 

@@ -70,7 +70,7 @@ class ContactStyle:
 # replays them (meshcat animations cannot change objects).
 
 
-def _add_arrow(meshcat: Meshcat, path: str, rgba: tuple, shaft_radius: float, *,
+def add_arrow(meshcat: Meshcat, path: str, rgba: tuple, shaft_radius: float, *,
                double_head: bool = False, length: float | None = None) -> None:
     """Adds a hidden arrow; with `length` its length is fixed here."""
     rgba = Rgba(*rgba)
@@ -97,7 +97,7 @@ def _set_arrow_length(meshcat: Meshcat, path: str, length: float, time: float | 
         meshcat.SetTransform(f"{path}/{head}", RigidTransform([0.0, 0.0, length]), time)
 
 
-def _set_arrow(meshcat: Meshcat, path: str, origin: np.ndarray, vector: np.ndarray,
+def set_arrow(meshcat: Meshcat, path: str, origin: np.ndarray, vector: np.ndarray,
                time: float | None = None, double_head: bool = False) -> None:
     """Poses and sizes an arrow from `origin` along `vector` (hidden if ~0)."""
     length = float(np.linalg.norm(vector))
@@ -113,7 +113,7 @@ def _set_arrow(meshcat: Meshcat, path: str, origin: np.ndarray, vector: np.ndarr
 def _add_contact(meshcat: Meshcat, path: str, rgba: tuple, style: ContactStyle) -> None:
     """Adds a hidden contact: a sphere and its normal arrow."""
     meshcat.SetObject(f"{path}/point", Sphere(style.point_radius), Rgba(*rgba))
-    _add_arrow(meshcat, f"{path}/normal", style.normal_rgba, style.shaft_radius,
+    add_arrow(meshcat, f"{path}/normal", style.normal_rgba, style.shaft_radius,
                length=style.normal_length)
     meshcat.SetProperty(f"{path}/normal", "visible", True)
     meshcat.SetProperty(path, "visible", False)
@@ -200,9 +200,9 @@ class ContactVisualizer(LeafSystem):
         for name, metric in zip(self._regions, self._is_metric, strict=True):
             _add_contact(meshcat, f"{prefix}/{name}",
                          style.metric_rgba if metric else style.other_rgba, style)
-        _add_arrow(meshcat, f"{prefix}/net_force", style.force_rgba,
+        add_arrow(meshcat, f"{prefix}/net_force", style.force_rgba,
                    1.6 * style.shaft_radius)
-        _add_arrow(meshcat, f"{prefix}/net_moment", style.moment_rgba,
+        add_arrow(meshcat, f"{prefix}/net_moment", style.moment_rgba,
                    1.6 * style.shaft_radius, double_head=True)
         return self._publish(context)
 
@@ -225,8 +225,8 @@ class ContactVisualizer(LeafSystem):
                 _set_contact(meshcat, f"{prefix}/{name}", None, time=time)
         chosen = touching & self._is_metric
         f, m, centroid = net_wrench(positions[chosen], normals[chosen])
-        _set_arrow(meshcat, f"{prefix}/net_force", centroid, style.force_scale * f, time)
-        _set_arrow(meshcat, f"{prefix}/net_moment", centroid, style.moment_scale * m,
+        set_arrow(meshcat, f"{prefix}/net_force", centroid, style.force_scale * f, time)
+        set_arrow(meshcat, f"{prefix}/net_moment", centroid, style.moment_scale * m,
                    time, double_head=True)
 
 
@@ -253,14 +253,14 @@ def draw_probe(meshcat: Meshcat, snapshot: ProbeSnapshot, *, metric_regions=None
         _add_contact(meshcat, path,
                      style.metric_rgba if name in metric else style.other_rgba, style)
         _set_contact(meshcat, path, snapshot.positions[i], snapshot.normals[i])
-        _add_arrow(meshcat, f"{path}_displacement", style.displacement_rgba,
+        add_arrow(meshcat, f"{path}_displacement", style.displacement_rgba,
                    style.shaft_radius)
-        _set_arrow(meshcat, f"{path}_displacement", snapshot.positions[i],
+        set_arrow(meshcat, f"{path}_displacement", snapshot.positions[i],
                    displacement_scale * snapshot.displacements[i])
     f, m, centroid = net_wrench(snapshot.positions[chosen], snapshot.normals[chosen])
-    _add_arrow(meshcat, f"{prefix}/net_force", style.force_rgba, 1.6 * style.shaft_radius)
-    _set_arrow(meshcat, f"{prefix}/net_force", centroid, style.force_scale * f)
-    _add_arrow(meshcat, f"{prefix}/net_moment", style.moment_rgba,
+    add_arrow(meshcat, f"{prefix}/net_force", style.force_rgba, 1.6 * style.shaft_radius)
+    set_arrow(meshcat, f"{prefix}/net_force", centroid, style.force_scale * f)
+    add_arrow(meshcat, f"{prefix}/net_moment", style.moment_rgba,
                1.6 * style.shaft_radius, double_head=True)
-    _set_arrow(meshcat, f"{prefix}/net_moment", centroid, style.moment_scale * m,
+    set_arrow(meshcat, f"{prefix}/net_moment", centroid, style.moment_scale * m,
                double_head=True)
