@@ -222,6 +222,16 @@ class HandKinematics:
         dq = self._solve(np.vstack(rows), np.concatenate(velocities), mask)
         return (qa + dq * self.period).clip(lower, upper)
 
+    def spatial_velocity_step(self, qa: np.ndarray, body_index: int, omega: np.ndarray,
+                              v_origin: np.ndarray, mask: np.ndarray, lower: np.ndarray,
+                              upper: np.ndarray) -> np.ndarray:
+        """One step that gives a body the spatial velocity (omega, velocity
+        of its origin), world, by damped least squares over the masked
+        joints."""
+        J = self.kin.frame_jacobian(self.scratch, self.frame(body_index))
+        dq = self._solve(J, np.concatenate([omega, v_origin]), mask)
+        return (qa + dq * self.period).clip(lower, upper)
+
     def _solve(self, J: np.ndarray, task_rate: np.ndarray, mask: np.ndarray) -> np.ndarray:
         dq = np.zeros(self.kin.num_actuated)
         dq[mask] = damped_least_squares(J[:, mask], task_rate, self.damping)

@@ -43,6 +43,12 @@ STALL_TIME = 0.05
 # to bring the second pad down before the fingers close anyway, s; each
 # re-acquisition of a probe (a pad was missing) pivots this much longer.
 PALM_SETTLE_TIME = 0.45
+# [ours] While the palm pivots about a first touch, the touching point backs
+# off along its sensed normal at PIVOT_ADMITTANCE (m/s per N) times the force
+# beyond PIVOT_LIGHT_FORCE (N), at most the approach's speed: a light touch,
+# as the paper's "lightly make contact", whatever the pivot asks of it.
+PIVOT_LIGHT_FORCE = 10.0
+PIVOT_ADMITTANCE = 0.002
 # [ours] A hand joint whose guard trips holds this far past where it is, so
 # that its phalanx keeps a light touch (about 0.2 N at a 9 cm fingertip
 # lever with the hand's 4 N*m/rad gains), rad.
@@ -197,27 +203,15 @@ class Phases:
             speed = config.palm_return_speed
         if done:
             speed = PALM_PRESS / config.period  # one last step presses in
-        points, velocities = [], []
-        for k, pad in enumerate(hand.palm_pads):
-            if done or not pads[k]:
-                points.append((hand.palm_body_index, hand.palm_pad_points[k]))
-                velocities.append(speed * z_W)
-        if not touching.any():
-            # The wrist comes along, so the palm translates without turning.
-            points.append((hand.palm_body_index, np.zeros(3)))
-            velocities.append(speed * z_W)
-        elif not done:
-            # Every region in touch holds its sensed contact point still, so
-            # the palm pivots about it; the point is read again every tick,
-            # so a pad's face rolls on the object rather than turning about
-            # a point fixed on the pad (which would press its edge in).
-            positions, _ = tick.contacts()
-            for i in np.flatnonzero(touching):
-                body_index = hand.region_body_index[i]
-                points.append((body_index, hk.point_in_body(body_index, positions[i])))
-                velocities.append(np.zeros(3))
-        qa = hk.point_velocity_step(qa_start, points, velocities, hand.arm_mask,
-                                    self.lower, self.upper)
+        if touching.any() and not done:
+            qa = self._pivot(tick, qa_start, speed, z_W)
+        else:
+            # Both pads (and the wrist, so that the palm translates without
+            # turning) move along the palm's normal.
+            points = [(hand.palm_body_index, p) for p in hk.palm_points()]
+            velocities = [speed * z_W] * len(points)
+            qa = hk.point_velocity_step(qa_start, points, velocities, hand.arm_mask,
+                                        self.lower, self.upper)
         if s.return_goal is not None:
             # Re-acquisition [ours]: while the palm comes back, the hand joints
             # return through their lift's opening (less the slow zone, which
@@ -231,6 +225,43 @@ class Phases:
                               touch_points=(), wrapping=(False,) * len(hand.digits))
         return s.evolve(qa_command=qa, first_palm_touch=first,
                         approach_travel=s.approach_travel + speed * config.period)
+
+    def _pivot(self, tick: Tick, qa: np.ndarray, speed: float, z_W: np.ndarray) -> np.ndarray:
+        """One step of the palm's pivot about what it touches [ours]: the
+        palm turns about the touching pad's sensed contact point (or the
+        touching regions' mean, if no pad touches), about the axis that carries the untouched pads' centre toward
+        the object at `speed`; the point is read again every tick, so a
+        pad's face rolls on the object. (Asking the touching point to stay
+        and the other pad to move along the palm's normal, as a point task,
+        is inconsistent when the pads stand at different heights: the least
+        squares compromise then presses the touching pad in, harder every
+        tick.)"""
+        hand, hk = self.hand, self.hk
+        positions, normals = tick.contacts()
+        touching = np.flatnonzero(tick.touching)
+        # About the touching palm pad (a finger that brushes the object on
+        # the way is not a pivot), or what touches if no pad does.
+        pads = [i for i in hand.palm_pads if tick.touching[i]]
+        p_T = positions[pads or touching].mean(axis=0)
+        # A touching region that presses harder than PIVOT_LIGHT_FORCE backs
+        # off along its sensed normal (an admittance): the pivot's axis is
+        # not the contact's line on a face that is not square to the object,
+        # and turning about it presses the face's other end in.
+        excess = max(0.0, float(tick.force[touching].max()) - PIVOT_LIGHT_FORCE)
+        n_T = normals[touching].sum(axis=0)
+        n_T = n_T / max(np.linalg.norm(n_T), 1e-9)
+        back = min(speed, PIVOT_ADMITTANCE * excess) * n_T
+        X_WP = hk.palm_pose()
+        free = [k for k, i in enumerate(hand.palm_pads) if not tick.touching[i]]
+        centres = hand.palm_pad_points[free] if free else hand.palm_pad_points
+        r = X_WP.multiply(centres.mean(axis=0)) - p_T
+        w = np.cross(r, z_W)
+        if np.linalg.norm(w) < 1e-9 or np.linalg.norm(r) < 1e-6:
+            return qa
+        omega = speed * w / (np.linalg.norm(w) * np.linalg.norm(r))
+        v_origin = np.cross(omega, X_WP.translation() - p_T) - back
+        return hk.spatial_velocity_step(qa, hand.palm_body_index, omega, v_origin,
+                                        hand.arm_mask, self.lower, self.upper)
 
     def close_fingers(self, tick: Tick, s: ControllerState) -> ControllerState:
         """Every hand joint closes, base outward, until what it moves touches;
