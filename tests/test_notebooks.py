@@ -20,7 +20,7 @@ CELL_TIMEOUT = 120
 
 
 def test_the_walkthroughs_are_there():
-    """notebooks/ holds the four walkthroughs of issue 5 and issue 15's fifth."""
+    """notebooks/ holds the five walkthroughs, 01 to 05."""
     assert [path.name[:3] for path in NOTEBOOKS] == ["01_", "02_", "03_", "04_", "05_"]
 
 
