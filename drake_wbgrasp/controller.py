@@ -65,9 +65,10 @@ class GraspController(LeafSystem):
                                  period=config.period)
         moment_length = config.moment_length if config.moment_length is not None \
             else config.assumed_radius
-        self.laws = SpeedLaws(self.hk, config, np.clip(
-            initial_command, kinematics.lower + config.joint_limit_margin,
-            kinematics.upper - config.joint_limit_margin))
+        open_preshape = np.clip(initial_command, kinematics.lower + config.joint_limit_margin,
+                                kinematics.upper - config.joint_limit_margin)
+        self.laws = SpeedLaws(self.hk, config, open_preshape)
+        self.hk.set_hand_levers(open_preshape)
         self.phases = Phases(self.hk, self.laws, config=config, spaces=spaces, probes=probes,
                              moment_length=moment_length)
         preshape = np.clip(initial_command, self.phases.lower, self.phases.upper)
@@ -136,7 +137,8 @@ class GraspController(LeafSystem):
         tick = Tick(time=context.get_time(), q=q, measured=self._kin.actuated_positions(q),
                     force=force, touching=force > self._config.contact_force_threshold,
                     space_index=int(round(self._active_space.Eval(context)[0])),
-                    contacts=lambda: self._contacts(context))
+                    contacts=lambda: self._contacts(context),
+                    positions_only=lambda: self._position.Eval(context).reshape(-1, 3))
         new = self.phases.handler(s.mode)(tick, s)
         if new.mode != s.mode:
             rate = np.zeros_like(new.qa_command)

@@ -113,6 +113,8 @@ class HandKinematics:
         self.period = period
         self.scratch = self.plant.CreateDefaultContext()
         self._pending = None
+        self._measured = None
+        self._hand_levers, self._reach = None, 0.0
         self._bodies = {i: self.plant.get_body(BodyIndex(i)) for i in
                         set(hand.region_body_index) | {hand.palm_body_index}}
         self._region_frames = [self._bodies[b].body_frame() for b in hand.region_body_index]
@@ -123,6 +125,7 @@ class HandKinematics:
     def measure(self, q: np.ndarray) -> None:
         """This tick's measured positions (applied on the first query)."""
         self._pending = q
+        self._measured = q
 
     def sync(self) -> None:
         """Puts the measured positions into the scratch context."""
@@ -210,7 +213,7 @@ class HandKinematics:
         if not rows:
             return qa, 0.0, 0.0
         dq = self._solve(np.vstack(rows), np.concatenate(rates), mask)
-        new = (qa + dq * self.period).clip(lower, upper)
+        new = self.limit_corner_speed(qa, (qa + dq * self.period).clip(lower, upper))
         return new, worst, float(np.linalg.norm(dq[mask]))
 
     def point_velocity_step(self, qa: np.ndarray, points, velocities, mask: np.ndarray,
@@ -220,7 +223,7 @@ class HandKinematics:
         rows = [self.points_jacobian(b, np.array([p for _, p in group]))
                 for b, group in itertools.groupby(points, key=lambda point: point[0])]
         dq = self._solve(np.vstack(rows), np.concatenate(velocities), mask)
-        return (qa + dq * self.period).clip(lower, upper)
+        return self.limit_corner_speed(qa, (qa + dq * self.period).clip(lower, upper))
 
     def spatial_velocity_step(self, qa: np.ndarray, body_index: int, omega: np.ndarray,
                               v_origin: np.ndarray, mask: np.ndarray, lower: np.ndarray,
@@ -230,7 +233,45 @@ class HandKinematics:
         joints."""
         J = self.kin.frame_jacobian(self.scratch, self.frame(body_index))
         dq = self._solve(J, np.concatenate([omega, v_origin]), mask)
-        return (qa + dq * self.period).clip(lower, upper)
+        return self.limit_corner_speed(qa, (qa + dq * self.period).clip(lower, upper))
+
+    def limit_corner_speed(self, qa: np.ndarray, new: np.ndarray) -> np.ndarray:
+        """`new`, or a step from qa toward it short enough that no tactile
+        corner moves faster than MAX_POINT_SPEED [ours]: a resolved-rate
+        motion holds its target points to that speed, but a turn of the
+        palm swings a straight finger's tip on a lever of 18 cm. The bound:
+        the palm's twist (its origin's speed plus its turn rate times the
+        farthest corner's reach) plus each hand joint's rate times its
+        longest corner lever (`set_hand_levers`); one Jacobian call."""
+        step = new - qa
+        if self._hand_levers is None or not np.any(step):
+            return new
+        twist = self.kin.frame_jacobian(self.scratch, self.frame(self.hand.palm_body_index)) @ step
+        bound = (np.linalg.norm(twist[3:]) + np.linalg.norm(twist[:3]) * self._reach
+                 + float(np.abs(step) @ self._hand_levers))
+        allowed = MAX_POINT_SPEED * self.period
+        if bound <= allowed:
+            return new
+        return qa + step * (allowed / bound)
+
+    def set_hand_levers(self, qa: np.ndarray) -> None:
+        """Works out, at configuration qa (the open preshape, where the
+        fingers are straight and their levers longest), the farthest any
+        tactile corner lies from the palm's origin and each hand joint's
+        longest corner lever (m/rad; 0 for the arm's joints), for
+        `limit_corner_speed`."""
+        self.set_configuration(qa)
+        X_PW = self.palm_pose().inverse()
+        corners = self.corners_world().reshape(-1, 3)
+        self._reach = float(np.linalg.norm(X_PW.multiply(corners.T).T, axis=1).max())
+        levers = np.zeros(self.kin.num_actuated)
+        hand = ~self.hand.arm_mask
+        for r, body_index in enumerate(self.hand.region_body_index):
+            J = self.points_jacobian(body_index, np.asarray(self.hand.region_corners[r]))
+            speeds = np.linalg.norm(J.reshape(-1, 3, J.shape[1]), axis=1).max(axis=0)
+            levers = np.maximum(levers, np.where(hand, speeds, 0.0))
+        self._hand_levers = levers
+        self._pending = self._measured
 
     def _solve(self, J: np.ndarray, task_rate: np.ndarray, mask: np.ndarray) -> np.ndarray:
         dq = np.zeros(self.kin.num_actuated)

@@ -42,7 +42,7 @@ STALL_TIME = 0.05
 # [ours] After the first palm pad touches, the palm pivots about it this long
 # to bring the second pad down before the fingers close anyway, s; each
 # re-acquisition of a probe (a pad was missing) pivots this much longer.
-PALM_SETTLE_TIME = 0.45
+PALM_SETTLE_TIME = 0.15
 # [ours] While the palm pivots about a first touch, the touching point backs
 # off along its sensed normal at PIVOT_ADMITTANCE (m/s per N) times the force
 # beyond PIVOT_LIGHT_FORCE (N), at most the approach's speed: a light touch,
@@ -75,7 +75,9 @@ class Tick:
         touching: (R,) force above the light-contact threshold.
         space_index: the sequencer's active opposition space.
         contacts: returns ((R, 3) positions, (R, 3) normals) of the tactile
-            regions (evaluated only when a phase needs them).
+            regions (evaluated only when a phase needs them; the normals
+            visit the contact surfaces' faces).
+        positions_only: returns (R, 3) positions alone (cheap).
     """
 
     time: float
@@ -85,6 +87,13 @@ class Tick:
     touching: np.ndarray
     space_index: int
     contacts: Callable[[], tuple[np.ndarray, np.ndarray]]
+    positions_only: Callable[[], np.ndarray] | None = None
+
+    def positions(self) -> tuple[np.ndarray, None]:
+        """The regions' contact positions, (R, 3), m, without the normals."""
+        if self.positions_only is None:
+            return self.contacts()[0], None
+        return self.positions_only(), None
 
     @property
     def felt(self) -> np.ndarray:
@@ -237,20 +246,18 @@ class Phases:
         squares compromise then presses the touching pad in, harder every
         tick.)"""
         hand, hk = self.hand, self.hk
-        positions, normals = tick.contacts()
+        positions, _ = tick.positions()
         touching = np.flatnonzero(tick.touching)
         # About the touching palm pad (a finger that brushes the object on
         # the way is not a pivot), or what touches if no pad does.
         pads = [i for i in hand.palm_pads if tick.touching[i]]
         p_T = positions[pads or touching].mean(axis=0)
-        # A touching region that presses harder than PIVOT_LIGHT_FORCE backs
-        # off along its sensed normal (an admittance): the pivot's axis is
-        # not the contact's line on a face that is not square to the object,
-        # and turning about it presses the face's other end in.
+        # A touching region that presses harder than PIVOT_LIGHT_FORCE makes
+        # the palm back off along its normal (an admittance): the pivot's
+        # axis is not the contact's line on a face that is not square to the
+        # object, and turning about it presses the face's other end in.
         excess = max(0.0, float(tick.force[touching].max()) - PIVOT_LIGHT_FORCE)
-        n_T = normals[touching].sum(axis=0)
-        n_T = n_T / max(np.linalg.norm(n_T), 1e-9)
-        back = min(speed, PIVOT_ADMITTANCE * excess) * n_T
+        back = min(speed, PIVOT_ADMITTANCE * excess) * z_W
         X_WP = hk.palm_pose()
         free = [k for k, i in enumerate(hand.palm_pads) if not tick.touching[i]]
         centres = hand.palm_pad_points[free] if free else hand.palm_pad_points
