@@ -54,13 +54,15 @@ def _destination(option: str) -> str:
     return option.removeprefix("--").replace("-", "_")
 
 
-class _ParserExit(Exception):
+class ParserExit(Exception):
+    """The parser asked to exit (--help): its status."""
+
     def __init__(self, status: int):
         super().__init__(status)
         self.status = status
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are InputError and that never exits."""
 
     def error(self, message: str):
@@ -75,11 +77,11 @@ class _Parser(argparse.ArgumentParser):
     def exit(self, status: int = 0, message: str | None = None):
         if message:
             sys.stderr.write(message)
-        raise _ParserExit(status)
+        raise ParserExit(status)
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = Parser(
         prog="python -m drake_wbgrasp.experiments",
         description="Runs the experiments of Platt, Fagg & Grupen (ICRA 2003) §5 "
         "and writes probes.csv, trials.csv, scenario.yaml, figures, summary.json "
@@ -92,8 +94,7 @@ def _parser() -> argparse.ArgumentParser:
         "experiment", nargs="*", metavar="EXPERIMENT",
         help=f"one or more of {', '.join(EXPERIMENTS)}, {ALL} (default {ALL})",
     )
-    for option, metavar, _, words in SHORTCUTS:
-        parser.add_argument(option, metavar=metavar, help=words)
+    add_scenario_options(parser)
     parser.add_argument("--workers", metavar="W",
                         help="worker processes (default: the number of CPUs)")
     parser.add_argument("--dask", metavar="ADDRESS",
@@ -114,17 +115,25 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--record", metavar="DIR",
                         help="write a self-contained HTML replay of each trial into DIR "
                         "(runs them in this process)")
+    return parser
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    """The options that build the scenario's layers (see `scenario_layers`):
+    the shortcuts, --scenario-name, --scenario and --scenario-text."""
+    for option, metavar, _, words in SHORTCUTS:
+        parser.add_argument(option, metavar=metavar, help=words)
     parser.add_argument("--scenario-name", metavar="NAME",
                         help="a named scenario of drake_wbgrasp/scenarios.yaml (paper, "
                         "smoke, ...)")
     parser.add_argument("--scenario", metavar="FILE", help="scenario YAML file")
     parser.add_argument("--scenario-text", metavar="YAML",
                         help="scenario YAML applied over --scenario")
-    return parser
 
 
-def _scenario_layers(args: argparse.Namespace) -> list:
-    """The scenario's layers, in the order they apply."""
+def scenario_layers(args: argparse.Namespace) -> list:
+    """The scenario's layers, in the order they apply (from the options of
+    `add_scenario_options`)."""
     from drake_wbgrasp.scenario import named_scenario
     from drake_wbgrasp.yaml_layers import YamlLayer, option_layer
 
@@ -146,12 +155,14 @@ def _scenario_layers(args: argparse.Namespace) -> list:
     return layers
 
 
-def _workers(args: argparse.Namespace) -> int:
+def workers_option(args: argparse.Namespace) -> int:
+    """The worker count of --workers (default: the CPUs), checked against --dask
+    and, where the parser has them, --meshcat and --record."""
     if args.dask is not None and args.workers is not None:
         raise InputError("--workers", args.workers,
                          "not used with --dask (the cluster's workers run the "
                          "trials; size it where you start them)")
-    if args.meshcat or args.record is not None:
+    if getattr(args, "meshcat", False) or getattr(args, "record", None) is not None:
         if args.dask is not None:
             raise InputError("--dask", args.dask,
                              "not used with --meshcat or --record (one local viewer)")
@@ -193,13 +204,13 @@ def main(argv: Sequence[str] | None = None, *, runner_factory=None) -> int:
     try:
         args = _parser().parse_intermixed_args(argv)
         experiments = select_experiments(args.experiment)
-        workers = _workers(args)
+        workers = workers_option(args)
         out_dir = check_out_dir(args.out)
         if args.resume and args.overwrite:
             raise InputError("--overwrite", "given with --resume",
                              "one or the other (--resume keeps the finished trials, "
                              "--overwrite discards them)")
-        layers = _scenario_layers(args)
+        layers = scenario_layers(args)
         scenario = scenario_from_layers(layers)
         viewer = ViewerOptions(meshcat=bool(args.meshcat),
                                record_dir=None if args.record is None else Path(args.record))
@@ -212,7 +223,7 @@ def main(argv: Sequence[str] | None = None, *, runner_factory=None) -> int:
                    workers=workers, progress=True, resume=args.resume,
                    overwrite=args.overwrite, dask=args.dask, resume_command=command,
                    runner_factory=runner_factory or TrialRunners(viewer))
-    except _ParserExit as parser_exit:
+    except ParserExit as parser_exit:
         return parser_exit.status
     except InputError as error:
         print(name_by_option(error, layers).line(), file=sys.stderr)

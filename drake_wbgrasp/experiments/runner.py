@@ -188,7 +188,7 @@ def prepare(*, scenario, experiments, out_dir, workers, resume, overwrite, dask,
     finished, lock = records.check_previous_run(out_dir, scenario_yaml, selected, jobs,
                                                 resume=resume, overwrite=overwrite)
     try:
-        client, close_client = _dask_client(dask, dask_timeout_s)
+        client, close_client = dask_client(dask, dask_timeout_s)
     except BaseException:
         records.release(lock)
         raise
@@ -198,8 +198,13 @@ def prepare(*, scenario, experiments, out_dir, workers, resume, overwrite, dask,
                 client=client, close_client=close_client, lock=lock)
 
 
-def _dask_client(dask, timeout_s: float):
-    """(client, whether this run closes it) for `dask`: None, an address or a Client."""
+def dask_client(dask, timeout_s: float):
+    """(client, whether the caller closes it) for `dask`: None, an address or a
+    Client (a sweep connects once and passes the Client to each run).
+
+    Raises:
+        InputError: a bad address, no scheduler there, or no dask.distributed.
+    """
     if not isinstance(dask, str):
         return dask, False
     if not dask.strip():
