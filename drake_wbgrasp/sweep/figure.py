@@ -17,14 +17,24 @@ VERDICT_COLOURS = {True: "tab:green", False: "tab:red", None: "tab:gray"}
 MARKERS = ("o", "s", "^", "D")
 #: Up to this many points the x axis names each point's values; beyond, its index.
 LABELLED_POINTS = 16
+#: The longest value shown in a tick label, characters.
+TICK_CHARS = 14
+
+
+def _tick_text(value, text: str) -> str:
+    """A value, short enough for a tick label (a path: its last name)."""
+    if isinstance(value, str) and "/" in value.rstrip("/"):
+        text = value.rstrip("/").rsplit("/", 1)[1]
+    return text if len(text) <= TICK_CHARS else text[:TICK_CHARS - 1] + "…"
 
 
 def _x_labels(points: Sequence) -> tuple[list[int], list[str]]:
     """Tick positions and labels: each point's values, or every k-th index."""
     if len(points) <= LABELLED_POINTS:
         return ([point.index for point in points],
-                ["\n".join(point.texts) if len(point.texts) <= 3 else str(point.index)
-                 for point in points])
+                ["\n".join(_tick_text(value, text) for (_, value), text
+                           in zip(point.settings, point.texts))
+                 if len(point.texts) <= 3 else str(point.index) for point in points])
     step = math.ceil(len(points) / 25)
     shown = [point.index for point in points[::step]]
     return shown, [str(index) for index in shown]
@@ -34,6 +44,16 @@ def _claim_panel(axes, claim_id: str, points: Sequence, rows: Mapping[int, dict]
     done = [point.index for point in points if point.index in rows]
     verdicts = [rows[index].get(f"{claim_id}_verdict") for index in done]
     colours = [VERDICT_COLOURS[verdict] for verdict in verdicts]
+    tested = [verdict for verdict in verdicts if verdict is not None]
+    experiment = CLAIMS[claim_id].experiment if claim_id in CLAIMS else ""
+    axes.set_title(f"{claim_id} ({experiment}): holds at {sum(tested)} of {len(tested)} "
+                   f"points tested", fontsize=9)
+    if not tested:
+        axes.text(0.5, 0.5, "not tested\n(an experiment it needs did not run)",
+                  transform=axes.transAxes, ha="center", va="center", fontsize=8,
+                  color="0.4")
+        axes.set_yticks([])
+        return
     measures = [m for m in MEASURES if m.claim == claim_id and m.in_figure]
     for number, measure in enumerate(measures):
         values = [rows[index].get(measure.column, math.nan) for index in done]
@@ -41,14 +61,6 @@ def _claim_panel(axes, claim_id: str, points: Sequence, rows: Mapping[int, dict]
         axes.scatter(done, values, c=colours, marker=MARKERS[number % len(MARKERS)], s=28,
                      zorder=2, label=f"{measure.name} ({measure.rule.split(':')[0]})")
         axes.axhline(measure.threshold, color="0.3", linestyle="--", linewidth=0.8)
-    tested = [verdict for verdict in verdicts if verdict is not None]
-    experiment = CLAIMS[claim_id].experiment if claim_id in CLAIMS else ""
-    axes.set_title(f"{claim_id} ({experiment}): holds at {sum(tested)} of {len(tested)} "
-                   f"points tested", fontsize=9)
-    if not tested:
-        axes.text(0.5, 0.5, "not tested (an experiment it needs did not run)",
-                  transform=axes.transAxes, ha="center", va="center", fontsize=8,
-                  color="0.4")
     axes.legend(fontsize=7, loc="best")
 
 
