@@ -232,19 +232,7 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
     builder.Connect(sequencer.GetOutputPort("active_space"),
                     controller.GetInputPort("active_space"))
 
-    robot_limits = tuple(plant.GetPositionsFromArray(scene.robot, limits) for limits in
-                         (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
-    logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
-        spaces=scenario.opposition_spaces, period=config.period,
-        metric_regions=scenario.metric_regions, position_limits=robot_limits))
-    builder.Connect(plant.get_state_output_port(scene.robot), logger.GetInputPort("robot_state"))
-    builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
-    builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))
-    builder.Connect(scene.scene_graph.get_query_output_port(),
-                    logger.GetInputPort("query_object"))
-    builder.Connect(sensor.GetOutputPort("untracked_contacts"),
-                    logger.GetInputPort("untracked_contacts"))
-
+    logger = _add_logger(builder, scenario, scene, controller, sensor)
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
 
@@ -256,14 +244,38 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
                                       scenario.plant_config.time_step)
         command_log.set_name("command_log")
 
+    _export_ports(builder, plant, scene, sensor, controller, sequencer)
+    diagram = builder.Build()
+    diagram.set_name(f"wbgrasp_{experiment}")
+    return GraspDiagram(diagram=diagram, scene=scene, kinematics=kinematics, hand=hand,
+                        sensor=sensor, controller=controller, sequencer=sequencer,
+                        logger=logger, preshape=preshape)
+
+
+def _add_logger(builder, scenario: Scenario, scene: Scene, controller, sensor) -> ProbeLogger:
+    """The probe logger, watching the robot's joint limits and the scene's
+    penetration, fed by the controller's probes."""
+    plant = scene.plant
+    robot_limits = tuple(plant.GetPositionsFromArray(scene.robot, limits) for limits in
+                         (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
+    logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
+        spaces=scenario.opposition_spaces, period=scenario.controller.period,
+        metric_regions=scenario.metric_regions, position_limits=robot_limits))
+    builder.Connect(plant.get_state_output_port(scene.robot), logger.GetInputPort("robot_state"))
+    builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
+    builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))
+    builder.Connect(scene.scene_graph.get_query_output_port(),
+                    logger.GetInputPort("query_object"))
+    builder.Connect(sensor.GetOutputPort("untracked_contacts"),
+                    logger.GetInputPort("untracked_contacts"))
+    return logger
+
+
+def _export_ports(builder, plant, scene: Scene, sensor, controller, sequencer) -> None:
+    """The diagram's output ports, with stable names."""
     for port in ("in_contact", "force", "position", "normal"):
         builder.ExportOutput(sensor.GetOutputPort(port), f"tactile_{port}")
     builder.ExportOutput(controller.GetOutputPort("desired_state"), "desired_state")
     builder.ExportOutput(controller.GetOutputPort("mode"), "controller_mode")
     builder.ExportOutput(sequencer.GetOutputPort("active_space"), "active_space")
     builder.ExportOutput(plant.get_state_output_port(scene.robot), "robot_state")
-    diagram = builder.Build()
-    diagram.set_name(f"wbgrasp_{experiment}")
-    return GraspDiagram(diagram=diagram, scene=scene, kinematics=kinematics, hand=hand,
-                        sensor=sensor, controller=controller, sequencer=sequencer,
-                        logger=logger, preshape=preshape)

@@ -60,18 +60,8 @@ def _as_contacts(
 
 
 def _as_points(values: np.ndarray, field: str) -> np.ndarray:
-    """Converts to a float ``(k, 3)`` array (an empty input becomes ``(0, 3)``).
-
-    Args:
-        values: Array-like of 3-vectors.
-        field: Argument name for the error message.
-
-    Returns:
-        A float array of shape ``(k, 3)``.
-
-    Raises:
-        ValueError: If the shape is not ``(k, 3)``.
-    """
+    """`values` as a float ``(k, 3)`` array (empty: ``(0, 3)``); a
+    ValueError naming `field` if the shape is not ``(k, 3)``."""
     array = np.asarray(values, dtype=float)
     if array.size == 0:
         array = array.reshape(0, 3)

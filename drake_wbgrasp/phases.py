@@ -238,9 +238,10 @@ class Phases:
     def _pivot(self, tick: Tick, qa: np.ndarray, speed: float, z_W: np.ndarray) -> np.ndarray:
         """One step of the palm's pivot about what it touches [ours]: the
         palm turns about the touching pad's sensed contact point (or the
-        touching regions' mean, if no pad touches), about the axis that carries the untouched pads' centre toward
-        the object at `speed`; the point is read again every tick, so a
-        pad's face rolls on the object. (Asking the touching point to stay
+        touching regions' mean, if no pad touches), about the axis that
+        carries the untouched pads' centre toward the object at `speed`; the
+        point is read again every tick, so a pad's face rolls on the object.
+        (Asking the touching point to stay
         and the other pad to move along the palm's normal, as a point task,
         is inconsistent when the pads stand at different heights: the least
         squares compromise then presses the touching pad in, harder every

@@ -18,6 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from drake_wbgrasp.controller_config import ControllerConfig
 from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiment_names import EXPERIMENTS, SWITCHING_EXPERIMENT
 from drake_wbgrasp.opposition import OppositionSpace, default_opposition_spaces
@@ -25,30 +26,9 @@ from drake_wbgrasp.yaml_layers import YamlLayer, load_layers
 
 
 def _default_plant_config() -> MultibodyPlantConfig:
-    # [ours, docs/method.md] SAP is needed for PD-controlled actuators and
-    # coupler constraints; near-rigid threshold 0 keeps penetration low (here
-    # it costs about 13 % of the wall time against Drake's default 1, which
-    # pushed a trial past the penetration bound on 12 trials of 16 probes).
-    # 10 ms: one plant step per controller tick (a step that does not divide
-    # the 10 ms period adds simulator events). A contact enters SAP only
-    # from a step's start state, so a corner can move into the object by
-    # its speed times one step before anything resists it: with closing
-    # joints held to finger_tip_speed that is 1.5 mm, with the fast return's
-    # base rate (finger_return_tip_speed) 3 mm. Measured on trials 0-7 of
-    # all three experiments (40 probes, seed 0, two workers): 10 ms with
-    # this controller 69.1 s wall, 585 s summed sim, worst penetration
-    # 2.97 mm, no joint more than 0.008 rad past a limit; 5 ms with the
-    # previous one (0.6 m/s return, no opening ramp or margin, 0.02 rad
-    # press) 89.5 s, 496 s, 2.19 mm; mean curves within the trial-to-trial
-    # spread. 10 ms with the previous controller failed 2 of 24 trials: a
-    # ring fingertip 3.22 mm in after a 6 mm step of the return, and the
-    # palm cup 0.025 rad past its open limit when the lift opened every
-    # joint at once (see finger_open_ramp_time, finger_open_margin). The
-    # full run: 5 min 23 s against 8 min 1 s (4 min 59 s after the Python
-    # cut that followed, the same results). Earlier, 5 ms against 2.5 ms
-    # (proximal-distal trials 0 and 5, 20 probes): per-probe net force
-    # within 0.12 and 0.60 N at worst, penetration 0.96 vs 0.89 and 1.24 vs
-    # 1.21 mm.
+    # [ours] SAP, for PD-controlled actuators and coupler constraints; a
+    # near-rigid threshold of 0 keeps penetration low; 10 ms, one plant step
+    # per controller tick (docs/tuning.md has the measurements).
     return MultibodyPlantConfig(
         time_step=0.010,
         discrete_contact_approximation="sap",
@@ -111,181 +91,6 @@ class RobotStartConfig:
     offset_along_axis_max: float = 0.02
     offset_across_axis_max: float = 0.01
     clearance: float = 0.015
-
-
-@dataclass(kw_only=True)
-class ControllerConfig:
-    """The grasp controller's parameters; the paper gives none of them.
-
-    Attributes:
-        period: controller update period, s (100 Hz: at finger_tip_speed a
-            tactile corner moves at most 1.5 mm between two guard checks;
-            see README Performance for what the Python systems cost).
-        contact_force_threshold: contact force above which a tactile region
-            counts as touching ("light contact"), N.
-        step_size: gamma, the step as a fraction of the local-sphere
-            model's per-contact Newton step (dimensionless): the gradient
-            step is alpha = gamma R^2 (docs/method.md, "Step").
-        max_step: safety cap on any one virtual finger's displacement per
-            probe, m; the whole step is scaled down when it binds.
-        assumed_radius: radius R of the local-sphere model of the unknown
-            surface used by the force gradient, m.
-        moment_length: the length L that makes the moment error commensurate
-            with the force error (eps = f'f + m'm / L^2), m; null: the
-            assumed radius R (docs/method.md, "Units").
-        backtrack_shrink: the step's factor at each backtrack, in (0, 1).
-        min_step_scale: the smallest fraction of the full step the search
-            shrinks to, in (0, 1].
-        max_reacquire: how many times a probe lets go and closes again when
-            a virtual finger of the active space has no member in touch,
-            before it is logged incomplete (0: never).
-        lift_distance: how far the palm backs off along its normal before a
-            displacement, m.
-        finger_lift: how far each hand joint opens before a displacement,
-            rad.
-        palm_speed: speed of the palm's guarded approach, m/s.
-        finger_speed: closing rate of each hand joint, rad/s.
-        finger_tip_speed: the closing rate of a hand joint is lowered so
-            that no corner of a tactile region it moves goes faster than
-            this, m/s (at 100 Hz: a tick's travel before the guard sees a
-            touch).
-        joint_limit_margin: commands stay this far inside each joint limit,
-            rad.
-        damping: damping of the damped least-squares resolved-rate solve,
-            m (units of the task error).
-        rate_gain: proportional gain of the displacement's resolved-rate
-            loop, 1/s.
-        lift_rate_gain: the same for the lift, which moves away from the
-            object and need not be gentle, 1/s.
-        motion_tolerance: a resolved-rate motion ends when every contact is
-            within this distance of its target, m.
-        max_phase_time: longest time any phase may take before it ends
-            anyway, s.
-        palm_close_time: longest time the palm approaches before the fingers
-            close anyway, s.
-        palm_return_speed: re-acquisition: the palm's approach speed over
-            the part of its lift it knows is clear (lift_distance less
-            palm_slow_zone; not at the first probe), m/s.
-        palm_slow_zone: the last part of the palm's return taken at
-            palm_speed, m.
-        finger_return_speed: re-acquisition: the hand joints' rate back
-            through their lift's opening, less finger_slow_zone, all
-            together while the palm approaches (not at the first probe),
-            rad/s.
-        finger_open_speed: the hand joints' opening rate during the lift,
-            rad/s.
-        finger_open_margin: the lift's opening stops this far inside each
-            hand joint's open limit (and at least joint_limit_margin), rad.
-        finger_open_ramp_time: the opening starts at the closing rate and
-            rises by the angle opened so far over this time, up to
-            finger_open_speed, and tapers back to the closing rate by the
-            angle still to open over the same time, s (0: no ramp; the
-            joints open at finger_open_speed throughout).
-        lift_tolerance: the lift ends when the palm is within this distance
-            of its lifted pose and the hand is open (or, before a
-            displacement that moves only the arm, nothing touches: the hand
-            opens on during it), m.
-        finger_return_tip_speed: the fast return's rate of a joint is
-            lowered so that no tactile corner it moves goes faster than
-            this, m/s.
-        finger_slow_zone: the last part of each joint's return, taken at
-            the closing rate in the proximal-to-distal order, as travel of
-            the fastest tactile corner the joint moves, m; the controller
-            adds how far the hand's own motion since sensing (the palm's and
-            the displacement's, to the full return's configuration) has
-            carried those corners.
-        finger_return_ramp_time: the fast return's rate may rise above the
-            finger_return_tip_speed rate by the angle still to go over this
-            time, up to finger_return_speed and the model's velocity limit,
-            s (0: no rise), and only as far as the tactile planes clear the
-            corners the joint moves (finger_return_clearance).
-        finger_return_clearance: the margin, m, by which a corner must be
-            in front of a tangent plane sensed at the last probe before the
-            return speeds up for it (covers how far the sensed centroid lies
-            inside the object, and normal error); a joint moves its corners
-            by at most half the rest a tick.
-    """
-
-    period: float = 0.01
-    contact_force_threshold: float = 0.05
-    # [ours] A quarter of the per-contact Newton step of the local-sphere
-    # model; the cap (half the assumed radius: a normal turned by at most
-    # half a radian) is a safety bound. docs/method.md, "Step".
-    step_size: float = 0.25
-    max_step: float = 0.025
-    assumed_radius: float = 0.05
-    moment_length: float | None = None
-    backtrack_shrink: float = 0.5
-    min_step_scale: float = 0.125
-    max_reacquire: int = 2
-    # [ours] The palm's lift only has to break contact (the pads sink about
-    # 1 mm): 6 mm does, with room for a displacement along the surface (a
-    # 1 cm move along a 4 cm radius drops the surface away by 1.2 mm). The
-    # hand opens fully (1.5 rad, clipped at the open limits), so that every
-    # probe closes the fingers afresh: with 0.5 rad the fingers kept their
-    # last wrap and the thumb-fingers net force fell more slowly (8 trials,
-    # 20 probes: 2.22 N at probe 20 against 1.59 N).
-    lift_distance: float = 0.006
-    finger_lift: float = 1.5
-    palm_speed: float = 0.04
-    # [ours] Joints close at 4 rad/s, or slower so that no tactile corner
-    # moves faster than 0.15 m/s: a finger's base joint swings its tip on a
-    # lever of 9 cm (index, middle) to 15 cm (ring, little, whose coupled
-    # joints curl together), which at 3 rad/s pressed fingertips 3-5 mm into
-    # the object before the guard, a tick later, saw the touch.
-    finger_speed: float = 4.0
-    finger_tip_speed: float = 0.15
-    joint_limit_margin: float = 0.01
-    damping: float = 0.01
-    rate_gain: float = 10.0
-    lift_rate_gain: float = 25.0
-    motion_tolerance: float = 0.001
-    max_phase_time: float = 1.5
-    palm_close_time: float = 0.6
-    # [ours] Re-acquisition (every probe after the first): the palm comes
-    # back fast over its measured gap to where it sensed, less 3 mm; the hand
-    # joints return through their opening while the palm comes back, but
-    # for the last 6 mm of their fastest corner's travel plus how far the
-    # hand's own motion since sensing has carried those corners (forward
-    # kinematics of the controller's commands: the palm's motion, which a
-    # turn of the palm makes centimetres at the fingertips, the
-    # displacement's joint motion and the guard's 0.005 rad press). The
-    # 6 mm covers the contact's sinking (1-2 mm) and a tick of slow travel;
-    # on 24 trials x 40 probes 4 mm let one trial reach 3.05 mm. The return
-    # runs at the rate that holds every corner to 0.3 m/s (3 mm a tick and
-    # a plant step, shared among the joints that move it; 0.6 m/s, 6 mm,
-    # took a ring fingertip 3.22 mm in with the 10 ms step, and 0.45 m/s an
-    # index fingertip 3.9 mm), or faster, up to 12 rad/s, where the tangent
-    # planes of the contacts sensed at the last probe clear the corners (the
-    # object taken convex: a corner's lead plus its step stays within its
-    # clearance beyond 4 mm), and it
-    # tapers to the base rate over its last ticks (0.03 s). The tapering
-    # return alone, at 12 rad/s everywhere, pushed 5 of 120 trials past the
-    # bound (4.2-4.3 mm: fingers meeting the object mid-sweep after a large
-    # displacement); held by the planes, those trials stay under 2.4 mm.
-    # The slow zones are taken at palm_speed and the closing rates, guarded.
-    palm_return_speed: float = 0.06
-    palm_slow_zone: float = 0.003
-    finger_return_speed: float = 12.0
-    finger_return_tip_speed: float = 0.3
-    finger_slow_zone: float = 0.006
-    finger_return_ramp_time: float = 0.03
-    finger_return_clearance: float = 0.004
-    # [ours] The lift's accuracy does not matter, only that it clears: it
-    # ends within 2 mm of its 6 mm, once the hand has opened (away from the
-    # object, so at the model's velocity limit, faster than it closes).
-    lift_tolerance: float = 0.002
-    finger_open_speed: float = 12.0
-    # [ours] SAP adds a joint's limit constraint only when the step's start
-    # state is near the limit, so a light joint resting at a command next to
-    # its limit that is jolted passes the limit within one 10 ms step: the
-    # palm cup, opened to 0.01 rad from its open limit, was swung 0.032 rad
-    # past it when the palm's ulnar pad met the object at 23 N in one step of
-    # a palmar displacement (0.024 rad in another trial). Opened to 0.05 rad
-    # from the limit both stay inside. Only the open side: the closing
-    # limits and the arm's keep joint_limit_margin.
-    finger_open_margin: float = 0.05
-    finger_open_ramp_time: float = 0.015
 
 
 @dataclass(kw_only=True)

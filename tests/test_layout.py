@@ -17,11 +17,6 @@ MAX_FUNCTION_LINES = 80
 # Temporary: files the lead is restructuring, over the limits today. The lead
 # removes each entry as its file comes within them (the last test below fails
 # for an entry no longer needed).
-EXEMPT_MODULES = {"drake_wbgrasp/controller.py"}
-EXEMPT_FUNCTIONS = {
-    ("drake_wbgrasp/controller.py", "GraspController.__init__"),
-    ("drake_wbgrasp/diagram.py", "build_grasp_diagram"),
-}
 
 
 def modules() -> dict[str, Path]:
@@ -122,14 +117,14 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_every_module_is_at_most_500_lines():
     """No module of the package is longer than MAX_MODULE_LINES (but the exempt)."""
     long = {file: n for file, n in module_lengths().items()
-            if n > MAX_MODULE_LINES and file not in EXEMPT_MODULES}
+            if n > MAX_MODULE_LINES}
     assert not long, long
 
 
 def test_no_function_is_over_80_lines():
     """No function or method is longer than MAX_FUNCTION_LINES (but the exempt)."""
     long = {key: n for key, n in function_lengths().items()
-            if n > MAX_FUNCTION_LINES and key not in EXEMPT_FUNCTIONS}
+            if n > MAX_FUNCTION_LINES}
     assert not long, long
 
 
@@ -157,13 +152,3 @@ def test_every_package_and_data_file_is_listed_for_installation():
     assert listed == folders
     assert "scenarios.yaml" in config["package-data"]["drake_wbgrasp"]
     assert (PACKAGE / "scenarios.yaml").is_file()
-
-
-@pytest.mark.parametrize("entry", sorted(EXEMPT_MODULES | {f for f, _ in EXEMPT_FUNCTIONS}))
-def test_each_exemption_is_still_needed(entry):
-    """An exempt file or function that is now within the limits leaves the list."""
-    over = {file for file, n in module_lengths().items() if n > MAX_MODULE_LINES}
-    over |= {file for (file, _), n in function_lengths().items() if n > MAX_FUNCTION_LINES}
-    assert entry in over, f"{entry} is within the limits: remove its exemption"
-    for file, name in EXEMPT_FUNCTIONS:
-        assert function_lengths()[(file, name)] > MAX_FUNCTION_LINES, (file, name)

@@ -5,18 +5,15 @@ import math
 import numpy as np
 import pytest
 
-from drake_wbgrasp.probe import (
-    ControllerState,
-    Mode,
+from drake_wbgrasp.closing import (
     closing_step,
     joints_blocked,
-    next_mode,
-    palm_approach_done,
     proximal_joints,
     ramped_return_rate,
     reacquire_goal,
     return_step,
 )
+from drake_wbgrasp.probe import ControllerState, Mode, next_mode, palm_approach_done
 from drake_wbgrasp.sequencer import convergence_step, fixed_stage
 
 
