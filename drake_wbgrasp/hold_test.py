@@ -323,9 +323,10 @@ class HoldTester:
             self._max_penetration = max(self._max_penetration, depth)
         if margin < -JOINT_LIMIT_TOLERANCE:
             return f"joint past its limit by {-margin:.3g} rad"
-        if self._max_penetration > self.scenario.max_penetration:
+        bound = self.scenario.hold_test.max_penetration_m
+        if self._max_penetration > bound:
             return (f"penetration {self._max_penetration * 1000:.2f} mm > "
-                    f"{self.scenario.max_penetration * 1000:.2f} mm")
+                    f"{bound * 1000:.2f} mm")
         return ""
 
     def run(self, robot_positions: np.ndarray, robot_command: np.ndarray, *,

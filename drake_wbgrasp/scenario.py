@@ -133,6 +133,10 @@ class HoldTestConfig:
             reaches max_force_n.
         max_force_n: the slip test's largest load, N: a direction that
             resists it reports it as its slip force.
+        max_penetration_m: a hold test whose robot geometry reaches deeper
+            into the object than this fails, m (deeper than a trial's
+            max_penetration: the squeeze and the load press the soft pads
+            in further than a light touch does).
     """
 
     enabled: bool = False
@@ -146,6 +150,9 @@ class HoldTestConfig:
     # 20 N/s up to 40 N (8 weights) keeps each ramp within 2 s of sim.
     ramp_rate_n_per_s: float = 20.0
     max_force_n: float = 40.0
+    # [ours] The trials' 3 mm plus the sink of a 5 MPa pad under the
+    # squeeze's few newtons (about 1-2 mm, measured on final grasps).
+    max_penetration_m: float = 0.005
 
 
 @dataclass(kw_only=True)

@@ -16,6 +16,7 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator, SimulatorStatus
 
+from drake_wbgrasp import outcome
 from drake_wbgrasp.diagram import EXPERIMENTS, GraspDiagram, build_grasp_diagram
 from drake_wbgrasp.kinematics import solve_frame_pose
 from drake_wbgrasp.scenario import Scenario
@@ -61,6 +62,9 @@ class TrialResult:
         initial_condition: the random start (degrees and metres).
         physics: invariants measured over the trial.
         probes: one dict per probe (see `logger.probe_row`).
+        outcome: how the trial ended (`outcome.OUTCOME_KEYS`: its best and
+            last grasp, their quality; the hold test's `as_row` when the
+            scenario asks for it); empty for a failed trial.
     """
 
     experiment: str
@@ -71,6 +75,7 @@ class TrialResult:
     initial_condition: dict
     physics: dict
     probes: list
+    outcome: dict = dataclasses.field(default_factory=dict)
 
 
 def sample_initial_condition(scenario: Scenario, trial: int) -> dict:
@@ -204,6 +209,7 @@ class TrialRunner:
         #: The Simulator of the last trial (for notebooks and the bench to
         #: inspect where it stopped); None before a trial or if it failed early.
         self.last_simulator = None
+        self._hold_tester = None
 
     def diagram(self, experiment: str) -> GraspDiagram:
         if experiment not in self._diagrams:
@@ -260,6 +266,7 @@ class TrialRunner:
         self.last_simulator = None
         initial = sample_initial_condition(self.scenario, trial)
         rows: list = []
+        outcome: dict = {}
         physics = {"max_penetration_m": float("nan"), "min_joint_limit_margin_rad": float("nan"),
                    "untracked_contacts": 0}
         try:
@@ -267,6 +274,7 @@ class TrialRunner:
                 raise ValueError(f"experiment: {experiment!r}: must be one of {EXPERIMENTS}")
             rows, physics = self._simulate(experiment, initial)
             status, message = "ok", ""
+            outcome = self._outcome(experiment, rows)
         except TrialFailure as failure:
             rows, physics = failure.rows, failure.physics
             status, message = "failed", str(failure)
@@ -276,7 +284,25 @@ class TrialRunner:
             traceback.print_exc()
         return TrialResult(experiment=experiment, trial=trial, status=status, message=message,
                            wall_s=time.perf_counter() - start, initial_condition=initial,
-                           physics=physics, probes=rows)
+                           physics=physics, probes=rows, outcome=outcome)
+
+    def _outcome(self, experiment: str, rows: list) -> dict:
+        """The trial's `outcome`: its best and last grasp, their quality,
+        and the hold test if the scenario enables it (all evaluation, after
+        the controller is done; it may read the true object)."""
+        grasp = self.diagram(experiment)
+        context = self.last_simulator.get_context()
+        snapshot = grasp.controller.state(grasp.controller.GetMyContextFromRoot(context)
+                                          ).last_probe
+        result = {**outcome.search_outcome(rows),
+                  **outcome.quality_outcome(self.scenario, snapshot)}
+        if self.scenario.hold_test.enabled:
+            from drake_wbgrasp.hold_test import HoldTester, final_grasp
+
+            if self._hold_tester is None:
+                self._hold_tester = HoldTester(self.scenario)
+            result.update(self._hold_tester.run(*final_grasp(self, experiment)).as_row())
+        return result
 
     def _simulate(self, experiment: str, initial: dict):
         grasp = self.diagram(experiment)

@@ -123,6 +123,9 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
     the shortcuts, --scenario-name, --scenario and --scenario-text."""
     for option, metavar, _, words in SHORTCUTS:
         parser.add_argument(option, metavar=metavar, help=words)
+    parser.add_argument("--hold-test", action="store_true",
+                        help="after each trial, the physical hold test of its final grasp "
+                        "(hold_test.enabled: about 3 s a trial)")
     parser.add_argument("--scenario-name", metavar="NAME",
                         help="a named scenario of drake_wbgrasp/scenarios.yaml (paper, "
                         "smoke, ...)")
@@ -152,6 +155,9 @@ def scenario_layers(args: argparse.Namespace) -> list:
         typed = getattr(args, _destination(option))
         if typed is not None:
             layers.append(option_layer(option, field, typed))
+    if getattr(args, "hold_test", False):
+        layers.append(YamlLayer(label="--hold-test", option="--hold-test",
+                                text="hold_test: {enabled: true}"))
     return layers
 
 

@@ -3,8 +3,8 @@
 probes.csv has the columns of PROBE_COLUMNS, the one place they are named
 (add a column here and to the logger's probe row). trials.csv's columns flow
 from the results: TRIAL_LEADING_COLUMNS, then every initial-condition key,
-then every physics key (in the order the results first name them), then
-TIMING_COLUMNS, the only cells that differ between runs of one scenario.
+then every physics key, then every outcome key (in the order the results
+first name them), then TIMING_COLUMNS, the only cells that differ between runs of one scenario.
 """
 
 from __future__ import annotations
@@ -105,12 +105,15 @@ def trials_text(results: Sequence[Mapping]) -> str:
     """trials.csv's text for these results (in the order given)."""
     initial_keys = keys_in_order(results, "initial_condition")
     physics_keys = keys_in_order(results, "physics")
-    header = [*TRIAL_LEADING_COLUMNS, *initial_keys, *physics_keys, *TIMING_COLUMNS]
+    outcome_keys = keys_in_order(results, "outcome")
+    header = [*TRIAL_LEADING_COLUMNS, *initial_keys, *physics_keys, *outcome_keys,
+              *TIMING_COLUMNS]
     rows = [
         [result["experiment"], result["trial"], result["status"],
          result.get("message", "")]
         + [(result.get("initial_condition") or {}).get(key) for key in initial_keys]
         + [(result.get("physics") or {}).get(key) for key in physics_keys]
+        + [(result.get("outcome") or {}).get(key) for key in outcome_keys]
         + [result.get(column) for column in TIMING_COLUMNS]
         for result in results
     ]

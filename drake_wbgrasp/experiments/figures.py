@@ -35,7 +35,7 @@ _COLOURS = {"palmar": "tab:blue", "thumb-fingers": "tab:orange",
             "proximal-distal": "tab:green"}
 
 
-def _new_figure(width: float, height: float):
+def new_figure(width: float, height: float):
     # The Agg canvas directly, without pyplot: no global state, no display.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -45,7 +45,7 @@ def _new_figure(width: float, height: float):
     return figure
 
 
-def _save_figure(figure, path: Path) -> None:
+def save_figure(figure, path: Path) -> None:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=110)
     atomic_write_bytes(path, buffer.getvalue())
@@ -66,7 +66,7 @@ def _paper_figure(path: Path, trajectory: Trajectories, field: str, title: str, 
     """One of the paper's figures: every trial thin and grey, the mean bold."""
     values = getattr(trajectory, field)
     probe_numbers = np.arange(1, probes + 1)
-    figure = _new_figure(6.4, 4.2)
+    figure = new_figure(6.4, 4.2)
     axes = figure.subplots()
     for row in values:
         axes.plot(probe_numbers, row, color="0.6", linewidth=0.6)
@@ -88,14 +88,14 @@ def _paper_figure(path: Path, trajectory: Trajectories, field: str, title: str, 
                    fontsize=10)
     if axes.get_legend_handles_labels()[0]:
         axes.legend(fontsize=8)
-    _save_figure(figure, path)
+    save_figure(figure, path)
 
 
 def _comparison_figure(path: Path, data: Mapping[str, Trajectories], ran: Sequence[str], *,
                        probes: int, switch_probe: int, failed: Mapping[str, int]) -> None:
     """The experiments' means and spreads, net force beside net moment."""
     probe_numbers = np.arange(1, probes + 1)
-    figure = _new_figure(11.0, 4.2)
+    figure = new_figure(11.0, 4.2)
     panels = figure.subplots(1, 2)
     for axes, field in zip(panels, ("net_force", "net_moment")):
         for name in ran:
@@ -116,7 +116,7 @@ def _comparison_figure(path: Path, data: Mapping[str, Trajectories], ran: Sequen
         axes.legend(fontsize=8)
     panels[0].set_title("Net force, mean ± std over trials", fontsize=10)
     panels[1].set_title("Net moment, mean ± std over trials (dotted: switch)", fontsize=10)
-    _save_figure(figure, path)
+    save_figure(figure, path)
 
 
 def write_figures(

@@ -10,7 +10,7 @@ What is written to the output folder, and when:
     probes.csv, trials.csv
                       every finished trial, sorted by experiment, trial and
                       probe, rewritten atomically as trials finish.
-    fig*.png, compare.png, summary.json, report.md
+    fig*.png, compare.png, grasps.png, summary.json, report.md
                       at the end, from the two CSV files read back.
 
 A trial's result is a plain dict (the JSON its record holds): experiment,
@@ -46,6 +46,7 @@ OUTPUT_FILES = (
     "fig4a.png",
     "fig4b.png",
     "compare.png",
+    "grasps.png",
     "summary.json",
     "report.md",
 )

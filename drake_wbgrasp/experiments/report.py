@@ -11,6 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.experiments import outcomes
 from drake_wbgrasp.experiments.analysis import format_number, per_probe_stats, to_float
 from drake_wbgrasp.experiments.files import atomic_write_text
 
@@ -140,6 +141,7 @@ def build_summary(
         "claims": [dict(claim) for claim in claims],
         "physics": physics_summary(trial_rows, physics_keys, physics_limits),
         "experiments": per_experiment,
+        **outcomes.summaries(rows, trial_rows, experiments),
         "figures": list(figures),
     }
 
@@ -176,14 +178,6 @@ UNITS_NOTE = (
     "therefore compare shapes and ratios (thumb-fingers' moment about half "
     "palmar's), not absolute moments."
 )
-
-
-def _cell(text) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
-
-
-def _holds_text(holds: bool | None) -> str:
-    return {True: "yes", False: "**no**", None: "not run"}[holds]
 
 
 def _cell(text) -> str:
@@ -297,6 +291,8 @@ FIGURE_CAPTIONS = {
     "fig4a.png": "Fig. 4a: net force vs probe, thumb-fingers",
     "fig4b.png": "Fig. 4b: net moment vs probe, thumb-fingers",
     "compare.png": "The three experiments, mean ± std",
+    "grasps.png": "The final grasps: Ferrari-Canny epsilon (and slip force) per experiment, "
+                  "and epsilon against the final net force",
 }
 
 
@@ -322,8 +318,9 @@ def render_report(summary: Mapping, *, scenario_yaml: str) -> str:
     Returns:
         The markdown text.
     """
-    lines = [*_heading_lines(summary), *_claims_lines(summary), *_failed_lines(summary),
-             *_physics_lines(summary), *_stuck_trial_lines(summary),
+    lines = [*_heading_lines(summary), *_claims_lines(summary),
+             *outcomes.search_lines(summary), *outcomes.hold_lines(summary),
+             *_failed_lines(summary), *_physics_lines(summary), *_stuck_trial_lines(summary),
              *_figure_lines(summary)]
     lines += [
         "",

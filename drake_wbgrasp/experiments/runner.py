@@ -38,6 +38,7 @@ from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, executors, records
 from drake_wbgrasp.experiments.claims import compute_claims
 from drake_wbgrasp.experiments.figures import write_figures
+from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporaries
 from drake_wbgrasp.experiments.report import build_summary, write_report, write_summary
 from drake_wbgrasp.experiments.simulation import TrialRunners, physics_limits
@@ -352,6 +353,8 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
     figures = write_figures(rows, out_dir=out_dir, experiments=plan.experiments,
                             probes=probes, switch_probe=switch_probe, failed=failed,
                             radius_m=plan.scenario.cylinder.radius)
+    grasps = write_outcome_figure(trial_rows, out_dir=out_dir, experiments=plan.experiments)
+    figures += [grasps] if grasps else []
     summary = build_summary(
         claims=claims, rows=rows, trial_rows=trial_rows,
         physics_keys=writer.physics_keys, experiments=plan.experiments,

@@ -1,0 +1,244 @@
+"""How the search behaved and whether its grasps hold: report.md's sections
+"How the search behaved" and "Does the grasp hold?", and their figure.
+
+Pure functions over probes.csv and trials.csv rows (no drake). The search's
+numbers come from the probe columns the controller logs (complete, attempts,
+decision, step_scale, step_length, capped, moment_share; docs/method.md),
+the grasps' from trials.csv's outcome columns (drake_wbgrasp.outcome).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.experiments.analysis import format_number, to_float
+
+#: The sawtooth measure skips the first probes, which descend from the start.
+SAWTOOTH_FROM_PROBE = 10
+#: The designated contacts of thumb-fingers whose touch the report counts.
+FINGERTIPS = ("index_distal", "middle_distal", "ring_distal", "little_distal",
+              "thumb_distal")
+#: A direction holds all six directions of the hold test.
+ALL_DIRECTIONS = 6
+
+
+def _median(values) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return float(np.median(values)) if values else math.nan
+
+
+def _mean(values) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return float(np.mean(values)) if values else math.nan
+
+
+def _share(flags) -> float:
+    flags = list(flags)
+    return float(np.mean(flags)) if flags else math.nan
+
+
+def _by_trial(rows: Iterable[Mapping], experiment: str) -> list[list[Mapping]]:
+    trials: dict[int, list[Mapping]] = {}
+    for row in rows:
+        if row["experiment"] == experiment:
+            trials.setdefault(int(row["trial"]), []).append(row)
+    return [sorted(v, key=lambda r: int(r["probe"])) for _, v in sorted(trials.items())]
+
+
+def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
+    """The search's behaviour in one experiment, over its successful trials'
+    probes: share of complete probes, re-acquisitions, decisions, the moment
+    law's share of the step and how often the cap binds (steps from the
+    probe only), the mean change of net force between successive probes
+    after SAWTOOTH_FROM_PROBE, and how often each fingertip touched in the
+    thumb-fingers space's probes."""
+    trials = _by_trial(rows, experiment)
+    probes = [row for trial in trials for row in trial]
+    steps = [row for row in probes if row.get("decision") == "step"
+             and to_float(row.get("step_length")) > 0.0]
+    jumps = [abs(to_float(b["net_force"]) - to_float(a["net_force"]))
+             for trial in trials for a, b in zip(trial, trial[1:])
+             if int(b["probe"]) > SAWTOOTH_FROM_PROBE]
+    distal = [row for row in probes if row.get("opposition_space") == "thumb_fingers"]
+    return {
+        "probes": len(probes),
+        "complete_share": _share(int(to_float(r.get("complete", 1))) == 1 for r in probes),
+        "reacquisitions_per_probe": _mean(to_float(r.get("attempts", 0)) for r in probes),
+        "backtrack_share": _share(r.get("decision") == "backtrack" for r in probes),
+        "moment_share_median": _median(to_float(r.get("moment_share")) for r in steps),
+        "cap_binds_share": _share(int(to_float(r.get("capped", 0))) == 1 for r in steps),
+        "step_length_median_m": _median(to_float(r.get("step_length")) for r in steps),
+        "net_force_jump_mean": _mean(jumps),
+        "fingertip_touch_share": {
+            tip: _share(tip in str(r.get("contacts", "")).split(";") for r in distal)
+            for tip in FINGERTIPS} if distal else {},
+    }
+
+
+def outcome_summary(trial_rows: Iterable[Mapping], experiment: str) -> dict:
+    """The successful trials' best and last grasps, their quality, and the
+    hold test's results when it ran (trials.csv's outcome columns)."""
+    ok = [row for row in trial_rows if row["experiment"] == experiment
+          and row["status"] == "ok"]
+
+    def col(key):
+        return [to_float(row.get(key)) for row in ok]
+
+    summary = {
+        "trials": len(ok),
+        "best_net_force_mean": _mean(col("best_net_force")),
+        "last_net_force_mean": _mean(col("last_net_force")),
+        "best_net_moment_mean": _mean(col("best_net_moment")),
+        "last_net_moment_mean": _mean(col("last_net_moment")),
+        "force_closure_share": _share(v == 1 for v in col("force_closure") if math.isfinite(v)),
+        "force_closure_true_share": _share(
+            v == 1 for v in col("force_closure_true") if math.isfinite(v)),
+        "epsilon_l1_median": _median(col("epsilon_l1")),
+        "epsilon_linf_median": _median(col("epsilon_linf")),
+        "epsilon_l1_true_median": _median(col("epsilon_l1_true")),
+        "epsilon_linf_true_median": _median(col("epsilon_linf_true")),
+        "sensing_position_error_median_m": _median(col("sensing_position_error_m")),
+        "sensing_normal_error_median_deg": _median(col("sensing_normal_error_deg")),
+    }
+    held = [v for v in col("hold_directions") if math.isfinite(v)]
+    summary["hold_test_trials"] = len(held)
+    if held:
+        summary.update(
+            holds_all_share=_share(v >= ALL_DIRECTIONS for v in held),
+            hold_directions_median=_median(held),
+            slip_force_min_median_n=_median(col("max_hold_force_min_n")),
+            slip_force_median_median_n=_median(col("max_hold_force_median_n")),
+            hold_failed=sum(row.get("hold_status") not in ("", "ok", None) for row in ok))
+    return summary
+
+
+def summaries(rows: Sequence[Mapping], trial_rows: Sequence[Mapping],
+              experiments: Sequence[str]) -> dict:
+    """{"search": {experiment: search_summary}, "grasps": {experiment:
+    outcome_summary}} for the experiments that ran."""
+    ran = [name for name in EXPERIMENTS if name in experiments]
+    return {"search": {name: search_summary(rows, name) for name in ran},
+            "grasps": {name: outcome_summary(trial_rows, name) for name in ran}}
+
+
+def _n(value, digits: int = 3) -> str:
+    return format_number(value, digits)
+
+
+def search_lines(summary: Mapping) -> list[str]:
+    """report.md's "How the search behaved"."""
+    lines = ["", "## How the search behaved", "",
+             "Per experiment, over the successful trials' probes (docs/method.md). A "
+             "probe is complete when every virtual finger of the active space had a "
+             "member in touch; an incomplete one is let go and closed again, up to "
+             "`controller.max_reacquire` times, then logged with `complete` 0. The "
+             "claims and figures use every logged probe as sensed, incomplete ones "
+             "included. Moment share and cap are over the steps taken from a probe "
+             f"(not backtracks). The jump is the mean |change of net force| between "
+             f"successive probes after probe {SAWTOOTH_FROM_PROBE}.", "",
+             "| experiment | probes | complete | re-acquisitions / probe | backtracks | "
+             "moment share (median) | cap binds | step (median, mm) | jump (N) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, s in summary.get("search", {}).items():
+        lines.append(
+            f"| {name} | {s['probes']} | {_n(s['complete_share'])} | "
+            f"{_n(s['reacquisitions_per_probe'])} | {_n(s['backtrack_share'])} | "
+            f"{_n(s['moment_share_median'])} | {_n(s['cap_binds_share'])} | "
+            f"{_n(s['step_length_median_m'] * 1000)} | {_n(s['net_force_jump_mean'])} |")
+    tips = {name: s["fingertip_touch_share"] for name, s in summary.get("search", {}).items()
+            if s["fingertip_touch_share"]}
+    if tips:
+        lines += ["", "Fingertips in touch in the thumb-fingers space's probes:", "",
+                  "| experiment | " + " | ".join(FINGERTIPS) + " |",
+                  "|---" * (len(FINGERTIPS) + 1) + "|"]
+        for name, share in tips.items():
+            lines.append(f"| {name} | " + " | ".join(_n(share[t]) for t in FINGERTIPS) + " |")
+    lines += ["", "Best and last grasp (the search keeps its best complete grasp):", "",
+              "| experiment | best net force (N) | last net force (N) | best net moment "
+              "(N·m) | last net moment (N·m) |", "|---|---|---|---|---|"]
+    for name, g in summary.get("grasps", {}).items():
+        lines.append(f"| {name} | {_n(g['best_net_force_mean'])} | "
+                     f"{_n(g['last_net_force_mean'])} | {_n(g['best_net_moment_mean'])} | "
+                     f"{_n(g['last_net_moment_mean'])} |")
+    return lines
+
+
+def hold_lines(summary: Mapping) -> list[str]:
+    """report.md's "Does the grasp hold?"."""
+    lines = ["", "## Does the grasp hold?", "",
+             "The final grasp's quality from its contacts (drake_wbgrasp.grasp_quality: "
+             "force closure with Coulomb friction, 8-edge cones, the Ferrari-Canny "
+             "epsilon, torques about the object's centroid over its radius), as sensed "
+             "and on the true contacts (the object's surface nearest each sensed "
+             "contact).", "",
+             "| experiment | trials | force closure (sensed / true) | eps L1 median "
+             "(sensed / true) | eps Linf median (sensed / true) | sensing error "
+             "(mm, deg) |", "|---|---|---|---|---|---|"]
+    grasps = summary.get("grasps", {})
+    for name, g in grasps.items():
+        lines.append(
+            f"| {name} | {g['trials']} | {_n(g['force_closure_share'])} / "
+            f"{_n(g['force_closure_true_share'])} | {_n(g['epsilon_l1_median'])} / "
+            f"{_n(g['epsilon_l1_true_median'])} | {_n(g['epsilon_linf_median'])} / "
+            f"{_n(g['epsilon_linf_true_median'])} | "
+            f"{_n(g['sensing_position_error_median_m'] * 1000)}, "
+            f"{_n(g['sensing_normal_error_median_deg'])} |")
+    if not any(g["hold_test_trials"] for g in grasps.values()):
+        return [*lines, "", "The physical hold test did not run (`--hold-test`, or "
+                "`hold_test: {enabled: true}` in the scenario)."]
+    lines += ["", "The physical hold test (drake_wbgrasp.hold_test): the object set free, "
+              "its weight applied along each of its frame's six axes in turn, then a "
+              "ramped load until it slips.", "",
+              "| experiment | tested | holds all 6 | directions held (median) | slip force, "
+              "least direction (median, N) | slip force, median direction (median, N) | "
+              "tests failed |", "|---|---|---|---|---|---|---|"]
+    for name, g in grasps.items():
+        if not g["hold_test_trials"]:
+            continue
+        lines.append(f"| {name} | {g['hold_test_trials']} | {_n(g['holds_all_share'])} | "
+                     f"{_n(g['hold_directions_median'])} | "
+                     f"{_n(g['slip_force_min_median_n'])} | "
+                     f"{_n(g['slip_force_median_median_n'])} | {g['hold_failed']} |")
+    return lines
+
+
+def write_outcome_figure(trial_rows: Sequence[Mapping], *, out_dir, experiments) -> str | None:
+    """grasps.png: epsilon (and the slip force, if the hold test ran) per
+    experiment, and epsilon against the final net force, to show how well
+    the paper's measure predicts the grasp's quality. None if no trial
+    reported a quality."""
+    from drake_wbgrasp.experiments.figures import new_figure, save_figure
+
+    ran = [name for name in EXPERIMENTS if name in experiments]
+    ok = [row for row in trial_rows if row["status"] == "ok" and row["experiment"] in ran]
+    if not ok or not any(math.isfinite(to_float(r.get("epsilon_l1"))) for r in ok):
+        return None
+    held = any(math.isfinite(to_float(r.get("max_hold_force_min_n"))) for r in ok)
+    figure = new_figure(5.0 * (3 if held else 2), 4.0)
+    axes = figure.subplots(1, 3 if held else 2)
+    for k, name in enumerate(ran):
+        rows = [r for r in ok if r["experiment"] == name]
+        eps = [to_float(r.get("epsilon_l1")) for r in rows]
+        axes[0].scatter(np.full(len(eps), k) + np.linspace(-0.15, 0.15, len(eps)), eps, s=10)
+        axes[-1].scatter([to_float(r.get("last_net_force")) for r in rows], eps, s=10,
+                         label=name)
+        if held:
+            slip = [to_float(r.get("max_hold_force_min_n")) for r in rows]
+            axes[1].scatter(np.full(len(slip), k) + np.linspace(-0.15, 0.15, len(slip)),
+                            slip, s=10)
+    for ax in axes[:-1]:
+        ax.set_xticks(range(len(ran)), ran)
+    axes[0].set_ylabel("Ferrari-Canny eps L1 (sensed)")
+    if held:
+        axes[1].set_ylabel("slip force, least direction (N)")
+    axes[-1].set_xlabel("final net force (N)")
+    axes[-1].set_ylabel("eps L1 (sensed)")
+    axes[-1].legend(fontsize=7)
+    path = Path(out_dir) / "grasps.png"
+    save_figure(figure, path)
+    return path.name

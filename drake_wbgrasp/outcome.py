@@ -1,0 +1,100 @@
+"""How a trial ended: its best and last grasp, their quality, and (if asked)
+whether the final grasp holds the object.
+
+The paper judges a grasp by its net force and moment under unit contact
+forces. A trial's outcome adds what the grasp-analysis literature asks of the
+final grasp (`grasp_quality`: force closure and the Ferrari-Canny epsilon),
+on the contacts as sensed and on the true contacts, so that sensing error
+shows, and, with `hold_test.enabled`, the physical hold test (`hold_test`).
+Evaluation may use the true object; the controller never does.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from drake_wbgrasp import grasp_quality
+from drake_wbgrasp.probe import ProbeSnapshot
+from drake_wbgrasp.scenario import Scenario
+
+#: The outcome's columns of trials.csv, in order (the hold test's follow when
+#: it runs: `hold_test.HoldResult.as_row`).
+OUTCOME_KEYS = (
+    "best_probe", "best_net_force", "best_net_moment", "best_error",
+    "last_net_force", "last_net_moment", "last_error",
+    "force_closure", "epsilon_l1", "epsilon_linf",
+    "force_closure_true", "epsilon_l1_true", "epsilon_linf_true",
+    "sensing_position_error_m", "sensing_normal_error_deg",
+)
+
+
+def search_outcome(rows: list[dict]) -> dict:
+    """The search's best grasp (of the last space it searched) and its last
+    grasp, as logged: net force and moment over the paper's contacts (N,
+    N*m) and the active space's error (N^2)."""
+    if not rows:
+        return {key: math.nan for key in OUTCOME_KEYS[:7]}
+    last = rows[-1]
+    best_probe = int(last.get("best_probe") or last["probe"])
+    best = next((row for row in rows if int(row["probe"]) == best_probe), last)
+    return {"best_probe": best_probe, "best_net_force": best["net_force"],
+            "best_net_moment": best["net_moment"], "best_error": best["error"],
+            "last_net_force": last["net_force"], "last_net_moment": last["net_moment"],
+            "last_error": last["error"]}
+
+
+def true_contacts(scenario: Scenario, positions: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The true object's surface point nearest each sensed contact position,
+    and the object's normal there, into the object (the cylinder's side or
+    an end cap), world, m."""
+    c = scenario.cylinder
+    X_WC = RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
+    p_C = X_WC.inverse().multiply(np.asarray(positions, dtype=float).T).T
+    points, normals = [], []
+    for p in p_C:
+        radial = np.array([p[0], p[1], 0.0])
+        rho = float(np.linalg.norm(radial))
+        u = radial / rho if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
+        side = np.array([*(c.radius * u[:2]), np.clip(p[2], -c.length / 2, c.length / 2)])
+        cap_z = math.copysign(c.length / 2, p[2])
+        cap = np.array([*(min(rho, c.radius) * u[:2]), cap_z])
+        if np.linalg.norm(p - side) <= np.linalg.norm(p - cap):
+            points.append(side)
+            normals.append(-np.array([u[0], u[1], 0.0]))
+        else:
+            points.append(cap)
+            normals.append(np.array([0.0, 0.0, -math.copysign(1.0, p[2])]))
+    R = X_WC.rotation().matrix()
+    return (X_WC.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
+
+
+def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
+    """Force closure and the Ferrari-Canny epsilons (L1, L-infinity) of the
+    last probe's contacts, as sensed and as they truly are, with mu the
+    object's friction coefficient (the pads' is 1, and Drake combines two
+    coefficients as 2 a b / (a + b)), torques about the object's centroid
+    over its radius; and how far the sensed contacts lie from the true ones
+    (largest position error, m, and normal error, degrees)."""
+    keys = OUTCOME_KEYS[7:]
+    if snapshot is None or len(snapshot.positions) == 0:
+        return {key: math.nan for key in keys}
+    c = scenario.cylinder
+    mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
+    center, length = np.asarray(c.position, dtype=float), c.radius
+    sensed = grasp_quality.quality_from_contacts(
+        snapshot.positions, snapshot.normals, mu=mu, center=center, length=length)
+    points, normals = true_contacts(scenario, snapshot.positions)
+    true = grasp_quality.quality_from_contacts(points, normals, mu=mu, center=center,
+                                               length=length)
+    cosines = np.clip(np.einsum("ij,ij->i", normals, snapshot.normals), -1.0, 1.0)
+    return {"force_closure": int(sensed["force_closure"]),
+            "epsilon_l1": sensed["epsilon_l1"], "epsilon_linf": sensed["epsilon_linf"],
+            "force_closure_true": int(true["force_closure"]),
+            "epsilon_l1_true": true["epsilon_l1"], "epsilon_linf_true": true["epsilon_linf"],
+            "sensing_position_error_m": float(np.linalg.norm(
+                points - snapshot.positions, axis=1).max()),
+            "sensing_normal_error_deg": float(np.degrees(np.arccos(cosines)).max())}
