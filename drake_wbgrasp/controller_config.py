@@ -94,6 +94,11 @@ class ControllerConfig:
             return speeds up for it (covers how far the sensed centroid lies
             inside the object, and normal error); a joint moves its corners
             by at most half the rest a tick.
+        assume_convex: whether the fast return may take the object to lie
+            behind the tangent plane of every contact it sensed (true of a
+            convex object: the cylinder, a box, a sphere, a capsule); off,
+            the return runs at its base rate throughout (for a non-convex
+            object, where a plane a contact sensed does not bound it).
     """
 
     # The numbers are the project's [ours]; docs/tuning.md tells what each
@@ -148,3 +153,4 @@ class ControllerConfig:
     # is opened (and never commanded) nearer than this to its open limits.
     finger_open_margin: float = 0.05
     finger_open_ramp_time: float = 0.015
+    assume_convex: bool = True

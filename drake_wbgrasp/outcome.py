@@ -20,6 +20,10 @@ from drake_wbgrasp import grasp_quality
 from drake_wbgrasp.probe import ProbeSnapshot
 from drake_wbgrasp.scenario import Scenario
 
+#: [ours] eps_inf to 0.1 % of the largest wrench (report precision) rather
+#: than to round-off: a final grasp's quality then costs tens of ms.
+LINF_TOLERANCE = 1e-3
+
 #: The outcome's columns of trials.csv, in order (the hold test's follow when
 #: it runs: `hold_test.HoldResult.as_row`).
 OUTCOME_KEYS = (
@@ -85,11 +89,11 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     c = scenario.cylinder
     mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
     center, length = np.asarray(c.position, dtype=float), c.radius
-    sensed = grasp_quality.quality_from_contacts(
-        snapshot.positions, snapshot.normals, mu=mu, center=center, length=length)
+    options = dict(mu=mu, center=center, length=length, linf_tolerance=LINF_TOLERANCE)
+    sensed = grasp_quality.quality_from_contacts(snapshot.positions, snapshot.normals,
+                                                 **options)
     points, normals = true_contacts(scenario, snapshot.positions)
-    true = grasp_quality.quality_from_contacts(points, normals, mu=mu, center=center,
-                                               length=length)
+    true = grasp_quality.quality_from_contacts(points, normals, **options)
     cosines = np.clip(np.einsum("ij,ij->i", normals, snapshot.normals), -1.0, 1.0)
     return {"force_closure": int(sensed["force_closure"]),
             "epsilon_l1": sensed["epsilon_l1"], "epsilon_linf": sensed["epsilon_linf"],

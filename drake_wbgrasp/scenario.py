@@ -224,7 +224,7 @@ _CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
                             "step_size")
 #: Controller fields checked by their own rule below.
 _CONTROLLER_OWN_RULE = ("moment_length", "max_reacquire", "backtrack_shrink",
-                        "min_step_scale")
+                        "min_step_scale", "assume_convex")
 
 
 def validate_scenario(scenario: Scenario, *,
@@ -258,6 +258,9 @@ def validate_scenario(scenario: Scenario, *,
             continue
         check = _check_non_negative if f.name in _CONTROLLER_ZERO_ALLOWED else _check_positive
         check(f"controller.{f.name}", getattr(controller, f.name))
+    if not isinstance(controller.assume_convex, bool):
+        raise InputError("controller.assume_convex", repr(controller.assume_convex),
+                         "must be true or false")
     if controller.moment_length is not None:
         _check_positive("controller.moment_length", controller.moment_length)
     if not _is_whole(controller.max_reacquire) or controller.max_reacquire < 0:

@@ -103,8 +103,9 @@ class SpeedLaws:
         direction = self._hk.hand.closing_direction
         returning = (direction != 0) & (direction * (s.return_goal - qa) > 0)
         shared, base = self.shared_levers(returning)
-        if config.finger_return_ramp_time <= 0.0 or s.last_probe is None \
-                or len(s.last_probe.positions) == 0 or not returning.any():
+        if config.finger_return_ramp_time <= 0.0 or not config.assume_convex \
+                or s.last_probe is None or len(s.last_probe.positions) == 0 \
+                or not returning.any():
             return base
         ramped = ramped_return_rate(qa, s.return_goal, base,
                                     self.return_max_rate, config.finger_return_ramp_time)
