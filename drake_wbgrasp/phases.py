@@ -371,20 +371,14 @@ class Phases:
         hand joints open."""
         hand, config, hk = self.hand, self.config, self.hk
         hk.sync()
-        # [ours] Contacts are released distal first, the reverse of their
-        # acquisition: while a finger or thumb region still touches and the
-        # hand is still opening, the palm holds (backing off with fingers and
-        # thumb wrapped round the object pulls them into it); a finger that
-        # still touches once the hand is open lets the palm back off at the
-        # displacement's gentler gain; then at lift_rate_gain.
-        _, hand_open = self.laws.open_step(s, s.qa_command)
-        fingers_touch = bool(np.any(tick.felt & self.digit_regions))
-        if fingers_touch and not hand_open:
-            qa, worst = s.qa_command, np.inf
-        else:
-            gain = config.rate_gain if fingers_touch else config.lift_rate_gain
-            qa, worst, _ = hk.resolved_rate(s.qa_command, s.targets, hand.arm_mask,
-                                            gain, self.lower, self.upper)
+        # [ours] While a finger or thumb region still touches, the palm backs
+        # off only at the displacement's gentler gain (backing off fast with
+        # fingers wrapped round the far side pulls them into the object); once
+        # only the palm's regions touch, or none, at lift_rate_gain.
+        fingers_touch = bool(np.any(tick.touching & self.digit_regions))
+        gain = config.rate_gain if fingers_touch else config.lift_rate_gain
+        qa, worst, _ = hk.resolved_rate(s.qa_command, s.targets, hand.arm_mask, gain,
+                                        self.lower, self.upper)
         qa, hand_done = self.laws.open_step(s, qa)
         # [ours] A displacement that moves only the arm (palmar) need not
         # wait for the hand to open: it starts once the palm has lifted and
