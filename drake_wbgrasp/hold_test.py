@@ -54,10 +54,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 
-from drake_wbgrasp.logger import box_in_cylinder_depth
+from drake_wbgrasp.logger import JOINT_LIMIT_TOLERANCE, box_in_cylinder_depth
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import CLOSING_DIRECTION, add_scene
-from drake_wbgrasp.trial import JOINT_LIMIT_TOLERANCE
 
 #: The six load directions: (name, axis of the object's frame, sign).
 DIRECTIONS: tuple[tuple[str, int, float], ...] = (

@@ -21,6 +21,13 @@ from drake_wbgrasp.opposition import OppositionSpace, space_wrench
 from drake_wbgrasp.probe import ProbeSnapshot
 from drake_wbgrasp.scene import BOX_VERTEX_SIGNS, box_vertices
 
+# [ours] How far past a joint limit the simulated joint may be before the
+# trial counts as broken, rad (the logger watches the limits at every tick).
+# The plant's solver adds a joint's limit constraint only near the limit, so
+# a light joint that is struck passes it by about its speed times one step
+# before it is pushed back (docs/tuning.md).
+JOINT_LIMIT_TOLERANCE = 0.02
+
 
 @dataclasses.dataclass(frozen=True)
 class ProbeLog:

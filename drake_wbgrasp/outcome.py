@@ -40,7 +40,7 @@ def search_outcome(rows: list[dict]) -> dict:
     grasp, as logged: net force and moment over the paper's contacts (N,
     N*m) and the active space's error (N^2)."""
     if not rows:
-        return {key: math.nan for key in OUTCOME_KEYS[:7]}
+        return dict.fromkeys(OUTCOME_KEYS[:7], math.nan)
     last = rows[-1]
     best_probe = int(last.get("best_probe") or last["probe"])
     best = next((row for row in rows if int(row["probe"]) == best_probe), last)
@@ -85,7 +85,7 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     (largest position error, m, and normal error, degrees)."""
     keys = OUTCOME_KEYS[7:]
     if snapshot is None or len(snapshot.positions) == 0:
-        return {key: math.nan for key in keys}
+        return dict.fromkeys(keys, math.nan)
     c = scenario.cylinder
     mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
     center, length = np.asarray(c.position, dtype=float), c.radius

@@ -19,6 +19,7 @@ from pydrake.systems.analysis import Simulator, SimulatorStatus
 from drake_wbgrasp import outcome
 from drake_wbgrasp.diagram import EXPERIMENTS, GraspDiagram, build_grasp_diagram
 from drake_wbgrasp.kinematics import solve_frame_pose
+from drake_wbgrasp.logger import JOINT_LIMIT_TOLERANCE
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import PALM_BODY
 
@@ -27,16 +28,6 @@ _IK_SEED = {"shoulder_pitch": -1.0, "elbow": 2.0, "wrist_pitch": 0.5}
 # [ours] A trial may take at most this much sim time per probe before it is
 # stopped as stuck, s.
 MAX_SIM_TIME_PER_PROBE = 4.0
-# [ours] How far past a joint limit the simulated joint may be before the
-# trial counts as broken, rad; the logger watches it at every controller
-# tick (it was sampled every CHUNK, which missed most excursions). SAP adds a
-# joint's limit constraint only when the step's start state is near the
-# limit, so a light joint that is struck passes it by about its speed times
-# one step before it is pushed back: the palm cup (0.1 kg on a 4 N*m/rad
-# PD), opened to 0.01 rad from its open limit, went 0.031-0.032 rad past it
-# with the 10 ms step; opened to 0.05 rad (finger_open_margin) the worst of
-# the seed-0 run is 0.014 rad.
-JOINT_LIMIT_TOLERANCE = 0.02
 # [ours] A start whose robot geometry intersects the object (a tilt or an
 # offset can put a palm pad's edge below the cylinder's top even with the
 # groove 1.5 cm above it: 4 of the 80 starts of seeds 0 and 1, up to 4 mm)

@@ -9,6 +9,7 @@ the grasps' from trials.csv's outcome columns (drake_wbgrasp.outcome).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -62,7 +63,7 @@ def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
     steps = [row for row in probes if row.get("decision") == "step"
              and to_float(row.get("step_length")) > 0.0]
     jumps = [abs(to_float(b["net_force"]) - to_float(a["net_force"]))
-             for trial in trials for a, b in zip(trial, trial[1:])
+             for trial in trials for a, b in itertools.pairwise(trial)
              if int(b["probe"]) > SAWTOOTH_FROM_PROBE]
     distal = [row for row in probes if row.get("opposition_space") == "thumb_fingers"]
     return {

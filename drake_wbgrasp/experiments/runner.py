@@ -38,8 +38,8 @@ from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, executors, records
 from drake_wbgrasp.experiments.claims import compute_claims
 from drake_wbgrasp.experiments.figures import write_figures
-from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporaries
+from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.report import build_summary, write_report, write_summary
 from drake_wbgrasp.experiments.simulation import TrialRunners, physics_limits
 

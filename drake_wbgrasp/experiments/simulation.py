@@ -124,7 +124,7 @@ def physics_limits(scenario) -> dict[str, str]:
     bound = getattr(scenario, "max_penetration", None)
     if isinstance(bound, numbers.Real):
         limits["max_penetration_m"] = f"a trial fails above {bound:g} (max_penetration)"
-    from drake_wbgrasp.trial import JOINT_LIMIT_TOLERANCE
+    from drake_wbgrasp.logger import JOINT_LIMIT_TOLERANCE
 
     limits["min_joint_limit_margin_rad"] = (
         f"a trial fails below -{JOINT_LIMIT_TOLERANCE:g} (past a limit)")
