@@ -1,0 +1,85 @@
+"""A trial's outcome: the best and last grasp from the probe rows, the true
+contacts on the object, and the quality of a final grasp that once ended the
+whole process inside Qhull."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drake_wbgrasp import outcome
+from drake_wbgrasp.scenario import load_scenario
+
+# The sensed contacts of a thumb-fingers final grasp (seed 0, trial 4, step
+# size 0, 12 probes): every normal square to the cylinder's axis. Qhull's
+# incremental mode ended the process on them (exit status 7) while the
+# L-infinity epsilon grew its hull.
+POSITIONS = [[-0.04366978514471993, 0.008883312974609339, 0.0387487734206548],
+             [0.028318715465017345, 0.0007739950552972975, 0.03977460416635522],
+             [-0.01973534458171762, 0.039645101890751336, 0.0028347740631685064],
+             [0.10667131203518712, -0.03627430361819657, 0.016330268653143905],
+             [0.055489280048358666, -0.0396807894878403, 0.004604473079207801],
+             [0.04779786288036157, -0.03948269108926557, -0.005711894657677908],
+             [0.024640983466144847, -0.039686837596822254, -0.001661382834665401],
+             [0.013165933876242503, -0.0388203799759311, -0.008424123355750221]]
+NORMALS = [[-4.770287797957486e-16, -0.2203398321192919, -0.9754231688767917],
+           [-1.6755109891046e-16, -0.03216506076636931, -0.9994825705663385],
+           [-4.0465648856390943e-16, -0.9981074054234883, -0.06149477407709151],
+           [5.165339446803046e-16, 0.8854560256532102, -0.4647231720437678],
+           [-2.5211878741976612e-15, 0.9959789528814806, -0.08958752936156596],
+           [1.8363462272290137e-16, 0.9771995074693797, 0.21232315606546986],
+           [-2.6507381053253543e-16, 0.9995661818656317, 0.02945247138294288],
+           [-1.9175499147408333e-16, 0.9709418174260521, 0.23931566428755746]]
+
+
+def test_quality_of_a_grasp_that_crashed_qhull_runs_and_is_in_force_closure():
+    """The grasp's quality is computed in a child process that exits normally,
+    in force closure with 0 < eps_1 <= eps_inf (a crash would end the child,
+    not the tests)."""
+    code = (
+        "import json, numpy as np\n"
+        "from drake_wbgrasp import grasp_quality as q\n"
+        f"r = q.quality_from_contacts(np.array({POSITIONS}), np.array({NORMALS}), mu=1.0,"
+        " center=np.zeros(3), length=0.04)\n"
+        "print(json.dumps(r))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, (done.returncode, done.stderr[-500:])
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["force_closure"]
+    assert 0.0 < result["epsilon_l1"] <= result["epsilon_linf"]
+
+
+def test_true_contacts_lie_on_the_cylinder_with_inward_normals():
+    """Points near the side project onto it with the radial inward normal;
+    a point beyond an end cap projects onto the cap with the axial normal."""
+    scenario = load_scenario()
+    c = scenario.cylinder  # axis along the world's x (rpy 0, 90, 0), centre at the origin
+    sensed = np.array([[0.05, 0.0, 0.045], [0.0, -0.041, 0.0], [0.16, 0.0, 0.01]])
+    points, normals = outcome.true_contacts(scenario, sensed)
+    np.testing.assert_allclose(np.hypot(points[:2, 1], points[:2, 2]), c.radius, atol=1e-12)
+    np.testing.assert_allclose(normals[0], [0.0, 0.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(normals[1], [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(points[2, 0], c.length / 2, atol=1e-12)
+    np.testing.assert_allclose(normals[2], [-1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_search_outcome_reads_the_best_and_the_last_probe():
+    """The best grasp is the row of the last row's best_probe; the last is the last row."""
+    rows = [dict(probe=p, net_force=f, net_moment=m, error=e, best_probe=b)
+            for p, f, m, e, b in [(1, 2.0, 0.10, 4.0, 1), (2, 1.5, 0.08, 2.3, 2),
+                                  (3, 1.9, 0.09, 3.6, 2)]]
+    result = outcome.search_outcome(rows)
+    assert result["best_probe"] == 2
+    assert (result["best_net_force"], result["best_error"]) == (1.5, 2.3)
+    assert (result["last_net_force"], result["last_net_moment"]) == (1.9, 0.09)
+    assert all(math.isnan(v) for v in outcome.search_outcome([]).values())
+
+
+def test_quality_outcome_of_no_contacts_is_not_a_number():
+    """A probe with no contact has no quality (NaN), not a made-up zero."""
+    assert outcome.quality_outcome(load_scenario(), None) == pytest.approx(
+        dict.fromkeys(outcome.OUTCOME_KEYS[7:], math.nan), nan_ok=True)
