@@ -231,6 +231,13 @@ YAW_LINK = 0.0080518
 # ring's base by CUP_RATIO of the little's [G].
 RING_COUPLING = (1.0, 1.0)
 CUP_RATIO = 0.5
+# The palm pads' (roll, pitch, yaw), rad [ours]: the groove. `--pads
+# graspit-tilts` gives them instead the normals of [G]'s palm surface fitted
+# at the thenar crest, (0.1244, -0.0091, 0.9922), and under the index and
+# middle knuckles, (0.2529, 0.0125, 0.9674) (roll = -asin(n_y), pitch =
+# atan2(n_x, n_z)), at the same places: a variant for the sensitivity sweep.
+PAD_TILTS = ((-0.15, 0.5, 0.0), (0.0, -0.45, 0.0))
+GRASPIT_PAD_TILTS = ((0.0091, 0.1247, 0.0), (-0.0125, 0.2556, 0.0))
 
 
 # Palm frame P [ours]: origin at the wrist, x toward the fingers, z out of the
@@ -247,16 +254,16 @@ def hand() -> str:
     palm_boxes = [
         Box("palm_backing", (0.095, 0.0525, 0.02), (0.0475, -0.01425, -0.01, 0, 0, 0),
             False, SKIN),
-        # Thenar pad (base of the thumb) [ours, after DESIGN.md section 3]:
-        # raised and tilted toward the palm's centre (about +y by 0.5 rad, so
-        # its normal leans toward the fingers, and a little toward the ulnar
-        # side), so that with the finger-base pad it forms a groove across
-        # the palm that a cylinder can sit in.
-        Box("palm_thumb_base", (0.040, 0.034, 0.012), (0.028, -0.021, 0.010, -0.15, 0.5, 0),
+        # Thenar pad (base of the thumb) [ours]: raised and tilted toward the
+        # palm's centre (about +y by 0.5 rad, so its normal leans toward the
+        # fingers, and a little toward the ulnar side), so that with the
+        # finger-base pad it forms a groove across the palm that a cylinder
+        # can sit in (models/sdf/README.md: why not [G]'s palm).
+        Box("palm_thumb_base", (0.040, 0.034, 0.012), (0.028, -0.021, 0.010, *PAD_TILTS[0]),
             True, PAD),
         # Finger-base pad: under the index and middle knuckles, tilted back
         # toward the palm's centre.
-        Box("palm_finger_base", (0.026, 0.050, 0.010), (0.074, -0.015, 0.008, 0, -0.45, 0),
+        Box("palm_finger_base", (0.026, 0.050, 0.010), (0.074, -0.015, 0.008, *PAD_TILTS[1]),
             True, PAD),
     ]
     text += link("palm", "wrist_pitch_link", (0, 0, 0, 0, math.pi / 2, 0), 0.4,
@@ -390,13 +397,17 @@ def model_text() -> str:
 def main(argv=None) -> None:
     import argparse
 
-    global RING_COUPLING, CUP_RATIO
+    global RING_COUPLING, CUP_RATIO, PAD_TILTS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ring-coupling", metavar="MIDDLE,DISTAL",
                         help="ring and little coupling ratios (default 1.0,1.0)")
     parser.add_argument("--cup-ratio", type=float, help="ring cup ratio (default 0.5)")
+    parser.add_argument("--pads", choices=("groove", "graspit-tilts"), default="groove",
+                        help="the palm pads' tilts (default: the project's groove)")
     parser.add_argument("--out", default=str(OUT))
     args = parser.parse_args(argv)
+    if args.pads == "graspit-tilts":
+        PAD_TILTS = GRASPIT_PAD_TILTS
     if args.ring_coupling:
         RING_COUPLING = tuple(float(v) for v in args.ring_coupling.split(","))
     if args.cup_ratio is not None:
