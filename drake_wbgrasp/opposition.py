@@ -49,7 +49,7 @@ class OppositionSpace:
         regrasp_noise: the re-grasp noise of this space's error, N^2: a
             probe whose error exceeds the best grasp's by more than this is
             a rise (the search goes back to the best grasp with a smaller
-            step). Measured as the 95th percentile of the change of the
+            step). Measured as the 90th percentile of the change of the
             error between successive probes when the grasp is probed again
             without moving (docs/method.md, "Steps that converge").
     """
@@ -77,8 +77,8 @@ PALMAR = OppositionSpace(
     ],
     move_arm=True,
     move_hand=False,
-    # Measured: seed 0, trials 0-11, 10 probes at step_size 0 (107 pairs).
-    regrasp_noise=0.033,
+    # Measured: seed 0, trials 0-19, 12 probes at step_size 0 (219 pairs).
+    regrasp_noise=0.020,
 )
 
 # [paper §5.2, Fig. 2a] Thumb-fingers opposition: VF1 is the thumb tip with the
@@ -101,9 +101,9 @@ THUMB_FINGERS = OppositionSpace(
     ],
     move_arm=True,
     move_hand=True,
-    # Measured as for PALMAR (108 pairs): the fingertips' contacts vary
+    # Measured as for PALMAR (220 pairs): the fingertips' contacts vary
     # from probe to probe more than the rigid palm's.
-    regrasp_noise=0.38,
+    regrasp_noise=0.34,
 )
 
 
