@@ -14,6 +14,7 @@ import pytest
 from test_experiments_command import ARGS, FakeRunners
 
 from drake_wbgrasp.experiments import cli, compare
+from drake_wbgrasp.experiments.columns import PROBE_COLUMNS
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,9 @@ def test_a_folder_against_its_copy_is_identical(results, tmp_path, capsys):
     out = capsys.readouterr().out
     counts = re.findall(r"^(\d+) of (\d+) columns identical$", out, re.MULTILINE)
     assert len(counts) == 3 and all(same == total for same, total in counts), counts
-    assert counts[0] == ("13", "13")  # probes.csv: every column but the key
+    # probes.csv: every column but the key
+    probe_columns = str(len(PROBE_COLUMNS) - len(compare.TABLE_KEYS["probes.csv"]))
+    assert counts[0] == (probe_columns, probe_columns)
     assert "Every claim's verdict agrees: yes" in out
 
 

@@ -1,4 +1,5 @@
-"""The whole diagram: named systems, the connections the design card lists, a short trial."""
+"""The whole diagram: named systems, the connections of the control loop (docs/method.md,
+"A probe, phase by phase"), a short trial."""
 
 import itertools
 
@@ -37,7 +38,7 @@ def test_named_subsystems(dut):
         assert dut.diagram.HasSubsystemNamed(name), name
 
 
-def test_connections_of_the_design_card(dut):
+def test_connections_of_the_control_loop(dut):
     """Plant -> sensor -> controller -> plant; controller <-> sequencer; controller -> logger."""
     c = _connections(dut.diagram)
     assert c[("tactile_sensor", "contact_results")] == ("plant", "contact_results")
@@ -115,30 +116,32 @@ def test_hand_opens_on_during_a_palmar_displacement_only(monkeypatch):
     """After a palmar probe the displacement starts before the hand is open and the hand
     opens on during it, ending open; after a thumb-fingers probe (whose displacement moves
     the hand) the lift ends only once the hand is open. Read from the controller's state at
-    every plant step of a real trial."""
+    every plant step of a real trial; the lifts of a re-acquisition (a palm pad missing at
+    sensing: let go, no displacement) are palmar lifts too."""
     from drake_wbgrasp.probe import Mode
 
     states = []
     runner, result = _run_recording(
         monkeypatch, "experiment: {trials: 1, probes: 4, switch_probe: 2}", "proximal-distal",
-        lambda controller, cc: lambda: states.append(controller._state(cc)))
+        lambda controller, cc: lambda: states.append(controller.state(cc)))
     assert result.status == "ok", result.message
     closing = runner.diagram("proximal-distal").hand.closing_direction != 0
 
     def hand_open(s):
         return np.allclose(s.qa_command[closing], s.lift_goal[closing], atol=1e-6)
 
-    lifts = {}  # probe -> (space of its probe, opened at the lift's end, at the displacement's)
+    # (probe sensed, re-acquisition) -> [space of the sensing, opened at the lift's end, at
+    # the displacement's]
+    lifts = {}
     for before, after in itertools.pairwise(states):
-        space = before.last_probe.space_index if before.last_probe else None
         if before.mode == Mode.LIFT and after.mode == Mode.DISPLACE:
-            lifts[after.probes_done] = [space, hand_open(after), None]
+            lifts[after.probes_done, after.attempts] = [after.space_index, hand_open(after), None]
         if before.mode == Mode.DISPLACE and after.mode == Mode.APPROACH_PALM:
-            lifts[before.probes_done][2] = hand_open(after)
-    assert sorted(lifts) == [1, 2, 3]
+            lifts[before.probes_done, before.attempts][2] = hand_open(after)
+    assert sorted(probe for probe, attempt in lifts if attempt == 0) == [1, 2, 3]
     palmar = [v for v in lifts.values() if v[0] == 0]
     thumb_fingers = [v for v in lifts.values() if v[0] == 1]
-    assert len(palmar) == 2 and len(thumb_fingers) == 1
+    assert len(palmar) >= 2 and len(thumb_fingers) == 1
     assert any(not at_lift_end for _, at_lift_end, _ in palmar)
     assert all(at_displace_end for _, _, at_displace_end in palmar)
     assert all(at_lift_end for _, at_lift_end, _ in thumb_fingers)
@@ -238,11 +241,12 @@ def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
     qa = np.clip(dut.preshape, kin.lower + margin, kin.upper - margin)
     levers = closing_levers(kin, kin.plant.CreateDefaultContext(), hand, qa)
     closing = hand.closing_direction != 0
-    corner_close = controller._closing_rate[closing] * levers[closing]
-    corner_return = controller._return_rate[closing] * levers[closing]
+    corner_close = controller.laws.closing_rate[closing] * levers[closing]
+    corner_return = controller.laws.return_rate[closing] * levers[closing]
     assert np.all(corner_close <= config.finger_tip_speed * (1 + 1e-9))
     assert np.all(corner_return <= config.finger_return_tip_speed * (1 + 1e-9))
-    for rate in (controller._closing_rate, controller._return_rate, controller._open_rate):
+    laws = controller.laws
+    for rate in (laws.closing_rate, laws.return_rate, laws.open_rate):
         assert np.all(rate <= kin.velocity_limit)
     # The limits come from the model: 3 rad/s for the arm, 12 for the hand.
     assert set(kin.velocity_limit[hand.arm_mask]) == {3.0}
@@ -254,9 +258,10 @@ def _sensed_and_lifted(controller, kin, hand, preshape):
     closing = hand.closing_direction != 0
     sensed = preshape.copy()
     sensed[kin.joint_names.index("elbow")] = 1.5
-    sensed = np.clip(sensed + 0.6 * hand.closing_direction, controller._lower, controller._upper)
-    lift_goal = np.where(closing, np.clip(sensed - 0.5 * hand.closing_direction,
-                                          controller._lower, controller._upper), sensed)
+    lower, upper = controller.phases.lower, controller.phases.upper
+    sensed = np.clip(sensed + 0.6 * hand.closing_direction, lower, upper)
+    lift_goal = np.where(closing, np.clip(sensed - 0.5 * hand.closing_direction, lower, upper),
+                         sensed)
     return sensed, lift_goal
 
 
@@ -279,14 +284,14 @@ def test_return_plan_follows_the_hands_own_motion(dut):
     from drake_wbgrasp.probe import ControllerState, Mode
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
-    scratch = controller._scratch
+    scratch = controller.hk.scratch
     closing = hand.closing_direction != 0
     sensed, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
     before = _world_corners(kin, hand, scratch, sensed)
     s = ControllerState(mode=Mode.DISPLACE, phase_start=0.0, qa_command=lift_goal,
                         lift_goal=lift_goal, lift_opening=sensed - lift_goal,
-                        corners_sensed=before)
-    np.testing.assert_allclose(controller._return_plan(s, lift_goal), 0.0, atol=1e-9)
+                        return_opening=sensed - lift_goal, corners_sensed=before)
+    np.testing.assert_allclose(controller.laws.return_plan(s, lift_goal), 0.0, atol=1e-9)
 
     def displaced(**changes):
         qa = lift_goal.copy()
@@ -296,16 +301,16 @@ def test_return_plan_follows_the_hands_own_motion(dut):
 
     opening = np.where(closing, sensed - lift_goal, 0.0)
     qa = displaced(wrist_yaw=0.2, index_middle_joint=0.1)
-    slow = controller._return_plan(s, qa)
+    slow = controller.laws.return_plan(s, qa)
     distance = np.linalg.norm(_world_corners(kin, hand, scratch, qa + opening) - before,
                               axis=2).max(axis=1)
     for j in np.flatnonzero(closing):
-        expected = distance[hand.joint_region_mask[j]].max() / controller._levers[j]
+        expected = distance[hand.joint_region_mask[j]].max() / controller.laws.levers[j]
         assert slow[j] == pytest.approx(expected, rel=1e-9)
     assert np.all(slow[~closing] == 0.0)
     assert distance.max() > 0.01
     # Only the index's middle joint displaced: the index's joints get a zone, no other.
-    slow = controller._return_plan(s, displaced(index_middle_joint=0.1))
+    slow = controller.laws.return_plan(s, displaced(index_middle_joint=0.1))
     index = np.array([n.startswith("index_") for n in kin.joint_names]) & closing
     assert np.all(slow[index] > 0.01) and np.allclose(slow[closing & ~index], 0.0, atol=1e-9)
 
@@ -321,24 +326,24 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
     from drake_wbgrasp.probe import ControllerState, Mode, ProbeSnapshot
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
-    config, scratch = controller._config, controller._scratch
+    config, scratch = controller.phases.config, controller.hk.scratch
     closing = hand.closing_direction != 0
     _, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
-    goal = np.where(closing, controller._closed, lift_goal)  # far: the ramp is at its top
+    goal = np.where(closing, controller.phases.closed, lift_goal)  # far: the ramp is at its top
     corners = _world_corners(kin, hand, scratch, lift_goal).reshape(-1, 3)
     down = np.array([0.0, 0.0, -1.0])  # normal into the object: below the hand
-    levers = controller._corner_levers  # (J, R, 8)
+    levers = controller.laws.corner_levers  # (J, R, 8)
     # Every closing joint returns here (its goal is the closed limit), so a corner's
     # share is 1 / (the number of closing joints that move it).
     shared = levers * np.maximum((levers[closing] > 0).sum(axis=0), 1)[None]
     longest = shared.max(axis=(1, 2))
-    base = np.where(longest > 0, np.minimum(controller._return_max_rate,
+    base = np.where(longest > 0, np.minimum(controller.laws.return_max_rate,
                                             config.finger_return_tip_speed
                                             / np.maximum(longest, 1e-9)),
-                    controller._return_rate)
+                    controller.laws.return_rate)
     # The shared corners (index tip: base and middle joints) slow the base rate down.
     index = kin.joint_names.index("index_proximal_joint")
-    assert base[index] < controller._return_rate[index]
+    assert base[index] < controller.laws.return_rate[index]
 
     def rates(plane_height, measured=lift_goal):
         probe = ProbeSnapshot(probe=1, time=0.0, space_index=0, regions=("palm_thumb_base",),
@@ -347,15 +352,15 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
                               displacements=np.zeros((1, 3)))
         s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
                             return_goal=goal, last_probe=probe)
-        controller._q_pending = kin.full_positions(lift_goal)
-        return controller._return_rates(s, lift_goal, measured)
+        controller.hk.measure(kin.full_positions(lift_goal))
+        return controller.laws.return_rates(s, lift_goal, measured)
 
     s = ControllerState(mode=Mode.APPROACH_PALM, phase_start=0.0, qa_command=lift_goal,
                         return_goal=goal)
-    np.testing.assert_allclose(controller._return_rates(s, lift_goal, lift_goal), base)
+    np.testing.assert_allclose(controller.laws.return_rates(s, lift_goal, lift_goal), base)
     low = corners[:, 2].min()
     np.testing.assert_allclose(rates(low - 10.0)[closing],
-                               controller._return_max_rate[closing])
+                               controller.laws.return_max_rate[closing])
     np.testing.assert_allclose(rates(corners[:, 2].max())[closing], base[closing])
     height = low - 0.02
     mid = rates(height)
@@ -373,7 +378,7 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
     measured = lift_goal - lead * hand.closing_direction
     lagging = rates(height, measured)
     for j in faster:
-        if mid[j] < controller._return_max_rate[j] - 1e-9:
+        if mid[j] < controller.laws.return_max_rate[j] - 1e-9:
             expected = max(base[j], mid[j] - lead / config.period)
             assert lagging[j] == pytest.approx(expected, rel=1e-9)
             moved = (lead + lagging[j] * config.period) * shared[j]
@@ -387,9 +392,10 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
     import dataclasses
 
     from drake_wbgrasp.probe import ControllerState, Mode
+    from drake_wbgrasp.speed_laws import SpeedLaws
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
-    config, dt = controller._config, controller._config.period
+    config, dt = controller.phases.config, controller.phases.config.period
     closing = hand.closing_direction != 0
     sensed, lift_goal = _sensed_and_lifted(controller, kin, hand, dut.preshape)
     s = ControllerState(mode=Mode.LIFT, phase_start=0.0, qa_command=sensed,
@@ -397,7 +403,7 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
     ramp = config.finger_open_ramp_time
     steps, done, ticks = [], False, 0
     while not done:
-        qa, done = controller._open_hand(s, s.qa_command)
+        qa, done = controller.laws.open_step(s, s.qa_command)
         step = np.abs(qa - s.qa_command)
         steps.append(step)
         remaining = np.abs(lift_goal - s.qa_command)
@@ -405,15 +411,16 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
         assert np.all(step <= remaining + 1e-12)  # never past the goal
         # The law: the closing rate plus the lesser of opened and still to open over the
         # ramp time, at most finger_open_speed.
-        law = np.minimum(controller._open_rate,
-                         controller._closing_rate + np.minimum(opened, remaining) / ramp) * dt
+        law = np.minimum(controller.laws.open_rate,
+                         controller.laws.closing_rate + np.minimum(opened, remaining) / ramp) * dt
         assert np.all(step[closing] <= law[closing] + 1e-12)
         s = s.evolve(qa_command=qa)
         ticks += 1
         assert ticks < 100
     steps = np.array(steps)[:, closing]
     opening = np.abs(sensed - lift_goal)[closing]
-    rate_close, rate_open = controller._closing_rate[closing], controller._open_rate[closing]
+    rate_close = controller.laws.closing_rate[closing]
+    rate_open = controller.laws.open_rate[closing]
     wide = opening > rate_open * dt * 4  # joints that open far enough to reach full speed
     assert wide.any()
     np.testing.assert_allclose(steps[0][wide], rate_close[wide] * dt)
@@ -422,13 +429,12 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
     assert np.all(np.array(last)[wide] < rate_open[wide] * dt)  # slower into the goal
     # The ramp off: full speed from the first tick.
     plain = dataclasses.replace(config, finger_open_ramp_time=0.0)
-    controller._config = plain
-    try:
-        s0 = s.evolve(qa_command=sensed)
-        qa, _ = controller._open_hand(s0, sensed)
-        np.testing.assert_allclose(np.abs(qa - sensed)[closing][wide], rate_open[wide] * dt)
-    finally:
-        controller._config = config
+    margin = config.joint_limit_margin
+    preshape = np.clip(dut.preshape, kin.lower + margin, kin.upper - margin)
+    laws = SpeedLaws(controller.hk, plain, preshape)
+    np.testing.assert_array_equal(laws.open_rate, controller.laws.open_rate)
+    qa, _ = laws.open_step(s.evolve(qa_command=sensed), sensed)
+    np.testing.assert_allclose(np.abs(qa - sensed)[closing][wide], rate_open[wide] * dt)
 
 
 def test_state_output_ports_follow_the_controller_state(monkeypatch):
@@ -440,7 +446,7 @@ def test_state_output_ports_follow_the_controller_state(monkeypatch):
     def recorder(controller, cc):
         desired = controller.GetOutputPort("desired_state")
         probes = controller.GetOutputPort("probes_done")
-        return lambda: seen.append((controller._state(cc), desired.Eval(cc).copy(),
+        return lambda: seen.append((controller.state(cc), desired.Eval(cc).copy(),
                                     probes.Eval(cc)[0]))
 
     runner, result = _run_recording(
@@ -470,29 +476,29 @@ def test_shared_levers_are_worked_out_once_per_set(dut):
     the base rate follows from the longest share; each set's arrays are kept, read-only,
     and the same set gets the same arrays back; the kept sets stay bounded."""
     controller, hand = dut.controller, dut.hand
-    config = controller._config
+    config = controller.phases.config
     closing = np.flatnonzero(hand.closing_direction != 0)
-    controller._shared_cache.clear()
-    levers = controller._corner_levers
+    controller.laws._shared_cache.clear()
+    levers = controller.laws.corner_levers
     rng = np.random.default_rng(0)
     sets = [np.zeros(len(hand.closing_direction), dtype=bool) for _ in range(4)]
     for returning in sets[1:]:
         returning[rng.choice(closing, size=6, replace=False)] = True
     for returning in sets:
-        shared, base = controller._shared_levers(returning)
+        shared, base = controller.laws.shared_levers(returning)
         moving = returning[:, None, None] & (levers > 0)
         expected = levers * np.maximum(moving.sum(axis=0), 1)[None]
         np.testing.assert_array_equal(shared, expected)
         longest = expected.max(axis=(1, 2))
         np.testing.assert_array_equal(base, np.where(
-            longest > 0, np.minimum(controller._return_max_rate,
+            longest > 0, np.minimum(controller.laws.return_max_rate,
                                     config.finger_return_tip_speed / np.maximum(longest, 1e-9)),
-            controller._return_rate))
+            controller.laws.return_rate))
         assert not shared.flags.writeable and not base.flags.writeable
-        again = controller._shared_levers(returning.copy())
+        again = controller.laws.shared_levers(returning.copy())
         assert again[0] is shared and again[1] is base
-    assert len(controller._shared_cache) == len({s.tobytes() for s in sets})
+    assert len(controller.laws._shared_cache) == len({s.tobytes() for s in sets})
     for k in range(600):
-        controller._shared_levers(np.array([bool(k >> b & 1) for b in range(
+        controller.laws.shared_levers(np.array([bool(k >> b & 1) for b in range(
             len(hand.closing_direction))]))
-    assert len(controller._shared_cache) <= 512
+    assert len(controller.laws._shared_cache) <= 512

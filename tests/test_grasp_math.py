@@ -279,10 +279,12 @@ def test_moment_step_changes_force_only_to_second_order():
     generator = np.random.default_rng(5)
     positions, normals, centers = _patch_contacts(generator, 4, RADIUS)
     force_term = grasp_math.combined_gradient(
-        positions, normals, RADIUS, use_moment=False
+        positions, normals, RADIUS, moment_length=RADIUS, use_moment=False
     )
-    # The moment part of eq. 3, N_f J_mᵀ m, as combined_gradient computes it.
-    moment_term = grasp_math.combined_gradient(positions, normals, RADIUS) - force_term
+    # The moment part of eq. 3, N_f J_mᵀ m / L², as combined_gradient computes it.
+    moment_term = grasp_math.combined_gradient(
+        positions, normals, RADIUS, moment_length=RADIUS
+    ) - force_term
     jacobian = grasp_math.force_jacobian(normals, RADIUS)
     assert np.linalg.norm(moment_term) > 1e-3
     assert np.abs(jacobian @ moment_term.ravel()).max() < 1e-9
@@ -305,7 +307,7 @@ def test_moment_step_changes_force_only_to_second_order():
 
 
 def test_displacements_descend_force_error_on_sphere():
-    """A small contact_displacements step on a true sphere reduces ε_f."""
+    """A small contact_displacements step (γ = 1e-3) on a true sphere reduces ε_f."""
     generator = np.random.default_rng(6)
     center = np.array([0.0, 0.0, 0.5])
     for _ in range(20):
@@ -314,9 +316,10 @@ def test_displacements_descend_force_error_on_sphere():
         dut = grasp_math.contact_displacements(
             positions,
             normals,
-            step_size=1e-6,
+            step_size=1e-3,
             max_step=0.01,
             assumed_radius=RADIUS,
+            moment_length=RADIUS,
         )
         assert np.abs(dut).max() > 0.0
         _, moved = _move_on_sphere(positions, dut, center, RADIUS)
@@ -324,7 +327,7 @@ def test_displacements_descend_force_error_on_sphere():
 
 
 def test_displacements_descend_force_error_with_moment_active():
-    """Where m ≠ 0 (spherical patches), the combined step still reduces ε_f."""
+    """Where m ≠ 0 (spherical patches), the combined step (γ = 1e-3) still reduces ε_f."""
     generator = np.random.default_rng(9)
     for _ in range(20):
         count = int(generator.integers(2, 6))
@@ -333,9 +336,10 @@ def test_displacements_descend_force_error_with_moment_active():
         dut = grasp_math.contact_displacements(
             positions,
             normals,
-            step_size=1e-6,
+            step_size=1e-3,
             max_step=0.01,
             assumed_radius=RADIUS,
+            moment_length=RADIUS,
         )
         _, moved = _move_on_patches(positions, dut, centers, RADIUS)
         assert grasp_math.force_error(moved) < grasp_math.force_error(normals)
@@ -352,23 +356,178 @@ def test_moment_about_centroid_vanishes_on_a_sphere():
 
 
 def test_force_only_descent_moves_by_projected_force():
-    """With use_moment=False contact i moves by +α P_i f / R (DESIGN §2.3)."""
+    """With use_moment=False contact i moves by −γ R² P_i J_f,iᵀ f = +γ R P_i f
+    (docs/method.md, "Step")."""
     generator = np.random.default_rng(7)
     positions, normals = _sphere_contacts(generator, 3, np.zeros(3), RADIUS)
-    alpha = 1e-5
+    gamma = 1e-2
     dut = grasp_math.contact_displacements(
         positions,
         normals,
-        step_size=alpha,
+        step_size=gamma,
         max_step=1.0,
         assumed_radius=RADIUS,
+        moment_length=RADIUS,
         use_moment=False,
     )
     force = grasp_math.net_force(normals)
-    expected = alpha * np.einsum(
+    expected = gamma * RADIUS * np.einsum(
         "kij,j->ki", grasp_math.tangent_projectors(normals), force
-    ) / RADIUS
+    )
     np.testing.assert_allclose(dut, expected, atol=1e-15)
+
+
+# --- The combined error with its length scale, and the step rule. ---
+
+
+def _central_difference(function, values: np.ndarray, step: float = FD_STEP) -> np.ndarray:
+    """Central differences of a scalar function of a (k, 3) array, per entry."""
+    gradient = np.zeros_like(values)
+    for index in np.ndindex(values.shape):
+        delta = np.zeros_like(values)
+        delta[index] = step
+        gradient[index] = (function(values + delta) - function(values - delta)) / (2 * step)
+    return gradient
+
+
+@pytest.mark.parametrize("moment_length", [0.0254, 0.05])
+def test_gradient_terms_match_finite_differences_of_the_grasp_error(moment_length):
+    """On spherical patches of radius R (where the local-sphere model is exact) the force
+    term is the FD gradient of fᵀf/2, and the moment term the FD gradient of mᵀm/(2L²) under
+    fixed normals projected by N_f; the FD of grasp_error under fixed normals is that of
+    mᵀm/L² (the factor 2 is dropped by convention)."""
+    generator = np.random.default_rng(11)
+    positions, normals, centers = _patch_contacts(generator, 4, RADIUS)
+    force_term, moment_term = grasp_math.gradient_terms(
+        positions, normals, RADIUS, moment_length
+    )
+
+    def half_force_error(moved: np.ndarray) -> float:
+        _, moved_normals = _move_on_patches(positions, moved - positions, centers, RADIUS)
+        return 0.5 * grasp_math.force_error(moved_normals)
+
+    def half_error_fixed_normals(moved: np.ndarray) -> float:
+        return 0.5 * grasp_math.grasp_error(moved, normals, moment_length)
+
+    numeric_force = _central_difference(half_force_error, positions)
+    assert np.linalg.norm(numeric_force) > 1.0
+    np.testing.assert_allclose(force_term, numeric_force, atol=1e-6 * np.abs(numeric_force).max())
+    numeric_moment = _central_difference(half_error_fixed_normals, positions)
+    moment = grasp_math.net_moment(positions, normals)
+    np.testing.assert_allclose(
+        numeric_moment.ravel(),
+        grasp_math.moment_jacobian(positions, normals).T @ moment / moment_length**2,
+        rtol=1e-6, atol=1e-9,
+    )
+    nullspace = grasp_math.force_nullspace_projector(normals, RADIUS)
+    projected = (nullspace @ numeric_moment.ravel()).reshape(-1, 3)
+    np.testing.assert_allclose(moment_term, projected, atol=1e-6 * np.abs(projected).max())
+    # The projection matters here: part of the unprojected moment gradient moves f.
+    assert np.linalg.norm(numeric_moment - projected) > 0.1 * np.linalg.norm(numeric_moment)
+    np.testing.assert_allclose(
+        grasp_math.combined_gradient(positions, normals, RADIUS, moment_length=moment_length),
+        force_term + moment_term,
+    )
+    assert grasp_math.grasp_error(positions, normals, moment_length) == pytest.approx(
+        grasp_math.force_error(normals)
+        + grasp_math.moment_error(positions, normals) / moment_length**2
+    )
+
+
+def test_the_moment_term_scales_as_one_over_the_length_squared():
+    """Halving L multiplies the moment term by 4 and leaves the force term unchanged."""
+    positions, normals, _ = _patch_contacts(np.random.default_rng(12), 3, RADIUS)
+    force_long, moment_long = grasp_math.gradient_terms(positions, normals, RADIUS, 0.05)
+    force_short, moment_short = grasp_math.gradient_terms(positions, normals, RADIUS, 0.025)
+    np.testing.assert_array_equal(force_long, force_short)
+    assert np.linalg.norm(moment_long) > 1e-3
+    np.testing.assert_allclose(moment_short, 4.0 * moment_long)
+
+
+def _step(positions, normals, **options):
+    defaults = dict(step_size=0.25, max_step=1.0, assumed_radius=RADIUS,
+                    moment_length=RADIUS)
+    return grasp_math.regrasp_step(positions, normals, **{**defaults, **options})
+
+
+def test_moment_part_of_the_step_stays_in_the_force_nullspace_and_the_cap_keeps_direction():
+    """J_f @ moment_part ≈ 0; a capped step is the uncapped one scaled down (parallel, its
+    longest displacement at the cap), so its moment part keeps the nullspace property."""
+    generator = np.random.default_rng(13)
+    for _ in range(10):
+        count = int(generator.integers(2, 6))
+        positions, normals, _ = _patch_contacts(generator, count, RADIUS)
+        jacobian = grasp_math.force_jacobian(normals, RADIUS)
+        free = _step(positions, normals)
+        assert not free.capped
+        assert np.linalg.norm(free.moment_part) > 1e-6
+        assert np.abs(jacobian @ free.moment_part.ravel()).max() < 1e-9 * np.abs(
+            jacobian).max() * np.abs(free.moment_part).max()
+        np.testing.assert_allclose(free.displacements, free.force_part + free.moment_part)
+        longest = np.linalg.norm(free.displacements, axis=1).max()
+        cap = 0.3 * longest
+        capped = _step(positions, normals, max_step=cap)
+        assert capped.capped
+        scale = cap / longest
+        np.testing.assert_allclose(capped.displacements, scale * free.displacements,
+                                   atol=1e-15)
+        assert np.linalg.norm(capped.displacements, axis=1).max() == pytest.approx(cap)
+        # The capped step's moment part, what is left after its force part is taken out.
+        moment_left = capped.displacements - scale * capped.force_part
+        np.testing.assert_allclose(moment_left, scale * capped.moment_part, atol=1e-15)
+        assert np.abs(jacobian @ moment_left.ravel()).max() < 1e-9 * np.abs(
+            jacobian).max() * np.abs(free.moment_part).max()
+
+
+def test_moment_share_is_a_fraction_and_zero_without_the_moment():
+    """moment_share is in [0, 1]; 0 for a force-only step and for a zero step; 1 for a
+    pure couple (f = 0, so the force part is 0)."""
+    generator = np.random.default_rng(14)
+    for _ in range(10):
+        positions, normals, _ = _patch_contacts(generator, int(generator.integers(2, 6)),
+                                                RADIUS)
+        share = _step(positions, normals).moment_share
+        assert 0.0 < share < 1.0
+        assert _step(positions, normals, use_moment=False).moment_share == 0.0
+    antipodal = np.array([[RADIUS, 0.0, 0.0], [-RADIUS, 0.0, 0.0]])
+    opposed = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    assert _step(antipodal, opposed).moment_share == 0.0
+    couple = antipodal + np.array([[0.0, 0.0, 0.01], [0.0, 0.0, -0.01]])
+    assert _step(couple, opposed).moment_share == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("gamma", [0.1, 0.25, 1.0])
+def test_step_size_is_the_fraction_of_the_per_contact_newton_step(gamma):
+    """δx_i = −γ R² P_i g_i; moved alone, one contact takes γ of the linear model's way to
+    zero: the tangential net force shrinks by 1 − γ (two contacts on a sphere, m = 0), and,
+    with L = R, a couple's moment shrinks by 1 − γ (offset antipodal contacts, f = 0)."""
+    positions, normals = _sphere_contacts(np.random.default_rng(15), 2, np.zeros(3), RADIUS)
+    step = _step(positions, normals, step_size=gamma)
+    gradient = grasp_math.combined_gradient(positions, normals, RADIUS, moment_length=RADIUS)
+    projectors = grasp_math.tangent_projectors(normals)
+    np.testing.assert_allclose(
+        step.displacements, -gamma * RADIUS**2 * np.einsum("kij,kj->ki", projectors, gradient)
+    )
+    force = grasp_math.net_force(normals)
+    jacobian = grasp_math.force_jacobian(normals, RADIUS)
+    for contact in range(2):
+        alone = _displacement_matrix(2, contact, step.displacements[contact])
+        linear_force = force + jacobian @ alone.ravel()
+        np.testing.assert_allclose(projectors[contact] @ linear_force,
+                                   (1 - gamma) * projectors[contact] @ force, atol=1e-12)
+    positions = np.array([[RADIUS, 0.0, 0.01], [-RADIUS, 0.0, -0.01]])
+    normals = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    moment = grasp_math.net_moment(positions, normals)
+    step = _step(positions, normals, step_size=gamma)
+    assert not step.capped
+    jacobian = grasp_math.moment_jacobian(positions, normals)
+    for contact in range(2):
+        alone = _displacement_matrix(2, contact, step.displacements[contact])
+        np.testing.assert_allclose(moment + jacobian @ alone.ravel(), (1 - gamma) * moment,
+                                   atol=1e-12)
+    # With L ≠ R the moment law's step is scaled by (R / L)².
+    short = _step(positions, normals, step_size=gamma, moment_length=RADIUS / 2)
+    np.testing.assert_allclose(short.displacements, 4.0 * step.displacements)
 
 
 # --- Hand-made cases. ---
@@ -383,7 +542,8 @@ def test_antipodal_contacts_have_zero_wrench_and_do_not_move():
     assert grasp_math.force_error(normals) == 0.0
     assert grasp_math.moment_error(positions, normals) == 0.0
     dut = grasp_math.contact_displacements(
-        positions, normals, step_size=1e-3, max_step=0.01, assumed_radius=RADIUS
+        positions, normals, step_size=0.25, max_step=0.01, assumed_radius=RADIUS,
+        moment_length=RADIUS,
     )
     np.testing.assert_allclose(dut, 0.0, atol=1e-15)
 
@@ -435,21 +595,25 @@ def test_single_contact_does_not_move():
         step_size=1.0,
         max_step=0.01,
         assumed_radius=RADIUS,
+        moment_length=RADIUS,
     )
     assert dut.shape == (1, 3)
     np.testing.assert_array_equal(dut, 0.0)
     assert np.linalg.norm(grasp_math.combined_gradient(
-        np.array([[RADIUS, 0.0, 0.0]]), np.array([[-1.0, 0.0, 0.0]]), RADIUS
+        np.array([[RADIUS, 0.0, 0.0]]), np.array([[-1.0, 0.0, 0.0]]), RADIUS,
+        moment_length=RADIUS,
     )) == pytest.approx(0.0)
 
 
 def test_displacements_are_capped_and_tangent():
-    """No displacement exceeds max_step, the cap is reached, and δx_i ⟂ n_i."""
+    """No displacement exceeds max_step, the cap is reached, and δx_i ⟂ n_i (γ = 1, a
+    full Newton step, far past the cap)."""
     generator = np.random.default_rng(8)
     positions, normals = _sphere_contacts(generator, 5, np.zeros(3), RADIUS)
     max_step = 0.005
     dut = grasp_math.contact_displacements(
-        positions, normals, step_size=1.0, max_step=max_step, assumed_radius=RADIUS
+        positions, normals, step_size=1.0, max_step=max_step, assumed_radius=RADIUS,
+        moment_length=RADIUS,
     )
     lengths = np.linalg.norm(dut, axis=1)
     assert np.all(lengths <= max_step * (1 + 1e-12))
@@ -518,7 +682,7 @@ def test_space_displacements_shared_within_virtual_finger():
         "middle_distal": _cylinder_contact(3.1, 0.0),
         "ring_proximal": _cylinder_contact(3.5, -0.02),  # Not in the space.
     }
-    kwargs = dict(step_size=1e-4, max_step=0.01, assumed_radius=RADIUS)
+    kwargs = dict(step_size=0.05, max_step=0.01, assumed_radius=RADIUS, moment_length=RADIUS)
     dut = opposition.space_displacements(opposition.THUMB_FINGERS, sensed, **kwargs)
     assert set(dut) == set(sensed) - {"ring_proximal"}
     np.testing.assert_array_equal(dut["thumb_distal"], dut["palm_thumb_base"])
@@ -556,10 +720,17 @@ def test_space_displacements_zero_with_one_virtual_finger_in_contact():
         step_size=1.0,
         max_step=0.01,
         assumed_radius=RADIUS,
+        moment_length=RADIUS,
     )
     assert set(dut) == set(sensed)
     for displacement in dut.values():
         np.testing.assert_array_equal(displacement, 0.0)
+    probe = opposition.evaluate_space(
+        opposition.THUMB_FINGERS, sensed, step_size=1.0, max_step=0.01,
+        assumed_radius=RADIUS, moment_length=RADIUS,
+    )
+    assert not probe.complete and probe.step is None
+    assert probe.missing_fingers == ("fingers",)
 
 
 def test_space_wrench_over_virtual_fingers():

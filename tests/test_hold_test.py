@@ -58,15 +58,16 @@ def test_a_bad_hold_test_value_is_a_one_line_error_naming_the_field(text, field)
 
 
 def test_the_default_scene_keeps_its_welded_cylinder():
-    """add_scene without floating_object welds the cylinder (the robot's 25
-    positions only); with it, the cylinder floats (7 more) with the hold
-    test's mass and its gravity off."""
+    """add_scene without floating_object welds the cylinder (the robot's 26
+    positions only: 26 revolute joints, models/sdf/README.md); with it, the
+    cylinder floats (7 more) with the hold test's mass and its gravity off."""
     scenario = Scenario()
     welded = add_scene(DiagramBuilder(), scenario)
-    assert welded.plant.num_positions() == 25
+    assert welded.plant.num_positions() == 26
+    assert welded.plant.num_positions(welded.robot) == 26
     floating = add_scene(DiagramBuilder(), scenario, floating_object=True)
     plant = floating.plant
-    assert plant.num_positions() == 32
+    assert plant.num_positions() == 26 + 7
     body = plant.GetBodyByName(floating.cylinder_body_name)
     assert body.default_mass() == scenario.hold_test.mass_kg
     assert not plant.is_gravity_enabled(body.model_instance())

@@ -59,17 +59,20 @@ def test_nineteen_actuated_dofs_seven_arm_twelve_hand():
 
 
 def test_coupled_joints_are_coupler_constraints_on_real_joints():
-    """Index/middle distal and ring/little middle+distal are joints tied by coupler constraints."""
+    """Index/middle distal, ring/little middle+distal and the ring cup (half the palm cup)
+    are joints tied by coupler constraints."""
     text = (models_dir() / "sdf" / "hand_arm.sdf").read_text()
     coupling = coupling_from_sdf(text)
     coupled = sorted(c for c, _, _, _ in coupling)
     assert coupled == sorted([
         "index_distal_joint", "middle_distal_joint", "ring_middle_joint",
-        "ring_distal_joint", "little_middle_joint", "little_distal_joint"])
+        "ring_distal_joint", "little_middle_joint", "little_distal_joint", "ring_cup_joint"])
+    by_joint = {c: (leader, ratio) for c, leader, ratio, _ in coupling}
+    assert by_joint["ring_cup_joint"] == ("palm_cup_joint", 0.5)
     plant, _ = _plant()
     make_parser(plant).AddModels(url="package://drake_wbgrasp/sdf/hand_arm.sdf")
     plant.Finalize()
-    assert plant.num_constraints() == 6
+    assert plant.num_constraints() == 7
     # Every phalanx is a body of its own.
     for region in TACTILE_REGIONS:
         if not region.startswith("palm"):
@@ -96,6 +99,5 @@ def test_generator_reproduces_committed_model(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "generate_hand_arm", module)
     spec.loader.exec_module(module)
     out = tmp_path / "hand_arm.sdf"
-    monkeypatch.setattr(module, "OUT", out)
-    module.main()
+    module.main(["--out", str(out)])
     assert out.read_text() == (models_dir() / "sdf" / "hand_arm.sdf").read_text()

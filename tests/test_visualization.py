@@ -107,14 +107,19 @@ def test_explain_probe_recomputes_the_controllers_displacements(scenario, visual
     assert space.name == "thumb_fingers"
     dut = visualization.explain_probe(snapshot, space, scenario.controller)
     assert len(dut.finger_names) == 2
+    # The first probe of the space: a new search, a step from here at full scale.
+    assert snapshot.decision == "step" and dut.step_scale == 1.0
+    assert np.abs(dut.displacements).max() > 0.0
     for i, region in enumerate(snapshot.regions):
         expected = dut.region_displacements.get(region, np.zeros(3))
         np.testing.assert_allclose(snapshot.displacements[i], expected, atol=1e-12)
     np.testing.assert_allclose(dut.force_change_of_moment_step, 0.0, atol=1e-9)
     np.testing.assert_allclose(dut.gradient, dut.force_gradient
                                + dut.projected_moment_gradient, atol=1e-12)
-    assert math.isclose(dut.force_error + dut.moment_error, result.probes[-1]["error"],
-                        rel_tol=1e-9)
+    assert dut.moment_length == scenario.controller.assumed_radius  # moment_length null
+    assert math.isclose(dut.force_error + dut.moment_error / dut.moment_length**2,
+                        result.probes[-1]["error"], rel_tol=1e-9)
+    assert math.isclose(dut.error, result.probes[-1]["error"], rel_tol=1e-9)
 
 
 def test_sensed_contacts_lie_on_the_true_surface(scenario, visualized):

@@ -29,16 +29,21 @@ class ProbeBreakdown:
         net_moment: m = Σ (x_VF − x̄) × n_VF.
         force_error: ε_f = fᵀf (eq. 1).
         moment_error: ε_m = mᵀm (eq. 2).
+        moment_length: L, m (the scenario's moment_length, or R if null).
+        error: ε = ε_f + ε_m / L², the error the controller logs.
         force_jacobian: J_f (3, 3k).
         moment_jacobian: J_m (3, 3k).
         force_gradient: (k, 3) J_fᵀ f, the force term.
-        moment_gradient: (k, 3) J_mᵀ m, before projection.
+        moment_gradient: (k, 3) J_mᵀ m / L², before projection.
         nullspace: N_f = I − J_f^# J_f (3k, 3k).
-        projected_moment_gradient: (k, 3) N_f J_mᵀ m.
+        projected_moment_gradient: (k, 3) N_f J_mᵀ m / L².
         gradient: (k, 3) the combined gradient (eq. 3 as docs/method.md reads it).
         force_change_of_moment_step: J_f N_f J_mᵀ m, ≈ 0: the moment step does
             not change f to first order.
-        displacements: (k, 3) δx of each VF, tangent and capped, m.
+        step_scale: the search's step scale at the probe.
+        displacements: (k, 3) δx of each VF at that scale, tangent and
+            capped, m; zero when the search did not step from this probe
+            (its decision was to go back to the best grasp, or to hold).
         region_displacements: region -> δx, every member executes its VF's
             displacement [paper §4.1].
     """
@@ -52,6 +57,8 @@ class ProbeBreakdown:
     net_moment: np.ndarray
     force_error: float
     moment_error: float
+    moment_length: float
+    error: float
     force_jacobian: np.ndarray
     moment_jacobian: np.ndarray
     force_gradient: np.ndarray
@@ -60,6 +67,7 @@ class ProbeBreakdown:
     projected_moment_gradient: np.ndarray
     gradient: np.ndarray
     force_change_of_moment_step: np.ndarray
+    step_scale: float
     displacements: np.ndarray
     region_displacements: dict
 
@@ -76,7 +84,7 @@ def explain_probe(snapshot: ProbeSnapshot, space: OppositionSpace,
     Args:
         snapshot: the probe (e.g. `last_probe(grasp, context)`).
         space: the opposition space active at the probe.
-        config: the controller's parameters (step size, cap, R).
+        config: the controller's parameters (step size, cap, R, L).
     """
     sensed = {name: (snapshot.positions[i], snapshot.normals[i])
               for i, name in enumerate(snapshot.regions)}
@@ -96,27 +104,32 @@ def explain_probe(snapshot: ProbeSnapshot, space: OppositionSpace,
     positions = np.array(positions).reshape(k, 3)
     normals = np.array(normals).reshape(k, 3)
     R = config.assumed_radius
+    L = config.moment_length if config.moment_length is not None else R
     f = grasp_math.net_force(normals)
     m = grasp_math.net_moment(positions, normals)
     J_f = grasp_math.force_jacobian(normals, R)
     J_m = grasp_math.moment_jacobian(positions, normals)
     N_f = grasp_math.force_nullspace_projector(normals, R)
     force_gradient = (J_f.T @ f).reshape(k, 3)
-    moment_gradient = (J_m.T @ m).reshape(k, 3)
+    moment_gradient = (J_m.T @ m).reshape(k, 3) / L**2
     projected = (N_f @ moment_gradient.reshape(-1)).reshape(k, 3)
-    displacements = grasp_math.contact_displacements(
-        positions, normals, step_size=config.step_size, max_step=config.max_step,
-        assumed_radius=R)
+    if snapshot.decision == "step" and snapshot.complete:
+        displacements = grasp_math.contact_displacements(
+            positions, normals, step_size=config.step_size * snapshot.step_scale,
+            max_step=config.max_step, assumed_radius=R, moment_length=L)
+    else:
+        displacements = np.zeros((k, 3))
     return ProbeBreakdown(
         space=space.name, finger_names=tuple(names), finger_members=tuple(members),
         positions=positions, normals=normals, net_force=f, net_moment=m,
-        force_error=float(f @ f), moment_error=float(m @ m),
+        force_error=float(f @ f), moment_error=float(m @ m), moment_length=L,
+        error=float(f @ f + m @ m / L**2),
         force_jacobian=J_f, moment_jacobian=J_m, force_gradient=force_gradient,
         moment_gradient=moment_gradient, nullspace=N_f,
         projected_moment_gradient=projected,
-        gradient=grasp_math.combined_gradient(positions, normals, R),
+        gradient=grasp_math.combined_gradient(positions, normals, R, moment_length=L),
         force_change_of_moment_step=J_f @ projected.reshape(-1),
-        displacements=displacements,
+        step_scale=snapshot.step_scale, displacements=displacements,
         region_displacements={region: displacements[i] for i, group in enumerate(members)
                               for region in group})
 
