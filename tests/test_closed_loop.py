@@ -3,6 +3,8 @@
 Every trial run here also asserts the physics invariants.
 """
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -39,16 +41,68 @@ def test_starts_are_what_the_tests_assume(runner):
     assert abs(sample_initial_condition(runner.scenario, GOOD_START)["yaw_deg"]) < 30
 
 
-def test_palmar_lowers_net_force_from_poor_starts():
+@pytest.fixture(scope="module")
+def poor_starts():
+    """(runner, {trial: result}) of 10 palmar probes from each poorly oriented start."""
+    runner = TrialRunner(load_scenario(text="experiment: {probes: 10, switch_probe: 10}"))
+    return runner, {trial: runner.run("palmar", trial) for trial in POOR_STARTS}
+
+
+@pytest.fixture(scope="module")
+def good_start(runner):
+    """The proximal-distal trial from the good palmar start (10 palmar, 6 thumb-fingers)."""
+    return runner.run("proximal-distal", GOOD_START)
+
+
+def assert_search(rows, scenario):
+    """The line search's bookkeeping in a real trial (docs/method.md, "Steps that
+    converge"): each space's best is its least complete error so far, never rising; a
+    complete probe above it by more than the space's noise backtracks; an incomplete one
+    has been re-acquired max_reacquire times."""
+    spaces = {space.name: space for space in scenario.opposition_spaces}
+    best = {}
+    for row in rows:
+        name = row["opposition_space"]
+        before = best.get(name)
+        if not row["complete"]:
+            assert row["attempts"] == scenario.controller.max_reacquire
+            assert row["decision"] == ("hold" if before is None else "backtrack")
+            continue
+        if before is not None and row["error"] > before + spaces[name].regrasp_noise:
+            assert row["decision"] == "backtrack"
+        best[name] = row["error"] if before is None else min(before, row["error"])
+        assert row["best_error"] == pytest.approx(best[name], rel=1e-12)
+
+
+def test_palmar_search_keeps_its_best_grasp_from_poor_starts(poor_starts):
+    """From every poorly oriented start: physics sane, the search's best palmar error is the
+    least complete error so far, never rises and ends no higher than the first probe's.
+
+    (What the method guarantees on every run, whatever the start. The paper-shaped fall of
+    the net force is test_palmar_lowers_net_force_from_poor_starts: from these starts the
+    pads sense nearly parallel normals, |f| 1.97-2.00 N of at most 2, where the gradient and
+    so the step nearly vanish.)"""
+    runner, results = poor_starts
+    for trial, result in results.items():
+        assert_physics(result, runner.scenario)
+        rows = result.probes
+        assert len(rows) == 10 and {r["opposition_space"] for r in rows} == {"palmar"}
+        assert_search(rows, runner.scenario)
+        bests = [r["best_error"] for r in rows if r["best_probe"]]
+        assert all(b <= a for a, b in itertools.pairwise(bests)), (trial, bests)
+        assert bests[-1] <= rows[0]["error"], trial
+
+
+def test_palmar_lowers_net_force_from_poor_starts(poor_starts):
     """Over 10 palmar probes from the poorly oriented starts, net force falls by more than
     1 N on average, and on most of them the pads end both in touch and opposed.
 
     (Taken over the group: from any one start the palm's pivot onto its second pad may not
     come; with the 10 ms plant step trial 2 stays on one pad, 4.9 -> 4.4 N.)"""
-    runner = TrialRunner(load_scenario(text="experiment: {probes: 10, switch_probe: 10}"))
+    runner, results = poor_starts
     falls, opposed = [], 0
     for trial in POOR_STARTS:
-        result = runner.run("palmar", trial)
+        result = results[trial]
         assert_physics(result, runner.scenario)
         rows = result.probes
         assert len(rows) == 10 and {r["opposition_space"] for r in rows} == {"palmar"}
@@ -62,9 +116,22 @@ def test_palmar_lowers_net_force_from_poor_starts():
     assert opposed >= len(POOR_STARTS) - 1, opposed
 
 
-def test_thumb_fingers_lowers_net_moment_after_a_good_palmar_start(runner):
+def test_the_switch_to_thumb_fingers_starts_a_new_search(runner, good_start):
+    """From the good palmar start: physics sane; the first thumb-fingers probe is a new
+    search's best, at full step; each space's search keeps its best."""
+    assert_physics(good_start, runner.scenario)
+    rows = good_start.probes
+    assert [r["opposition_space"] for r in rows] == ["palmar"] * 10 + ["thumb_fingers"] * 6
+    assert_search(rows, runner.scenario)
+    first = rows[10]
+    assert first["complete"] == 1 and first["decision"] == "step"
+    assert (first["best_probe"], first["step_scale"]) == (11, 1.0)
+    assert first["best_error"] == first["error"]
+
+
+def test_thumb_fingers_lowers_net_moment_after_a_good_palmar_start(runner, good_start):
     """After the switch, the mean net moment of the last 3 probes is below 85 % of the switch's."""
-    result = runner.run("proximal-distal", GOOD_START)
+    result = good_start
     assert_physics(result, runner.scenario)
     rows = result.probes
     assert [r["opposition_space"] for r in rows] == ["palmar"] * 10 + ["thumb_fingers"] * 6

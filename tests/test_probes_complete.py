@@ -193,3 +193,26 @@ def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypa
             start = controller.hk.point_world(body, p_BQ)
             np.testing.assert_allclose(target.p_WQ_target - start,
                                        rows[probe - 1]["step_scale"] * delta, atol=1e-12)
+
+
+def test_the_best_grasps_lifted_configuration_is_its_own_lifts_end(monkeypatch):
+    """The best grasp's q_lift (where RETURN_TO_BEST goes back to) is the command at the end
+    of the best probe's own lift, at every step after it, also when the next probe lets go to
+    close again (trial 2: probe 2 is the best and probe 3 is re-acquired once)."""
+    _, result, _, records = _run_recording(
+        monkeypatch, "experiment: {trials: 3, probes: 3, switch_probe: 3}", "palmar", 2)
+    assert result.status == "ok", result.message
+    rows = result.probes
+    assert rows[1]["best_probe"] == 2 and rows[2]["attempts"] >= 1  # the case in question
+    lift_end = {}  # scored probe -> the command at the end of its lift
+    for (before, _), (after, _) in _transitions(records):
+        if before.mode == Mode.LIFT and not before.reacquiring:
+            lift_end[before.probes_done] = after.qa_command
+    checked = 0
+    for state, _ in records:
+        best = state.search.best if state.search is not None else None
+        if best is not None and best.q_lift is not None:
+            np.testing.assert_array_equal(best.q_lift, lift_end[best.probe],
+                                          err_msg=f"t = {state.phase_start:.2f} s")
+            checked += 1
+    assert checked > 100
