@@ -13,11 +13,10 @@ class ControllerConfig:
             see README Performance for what the Python systems cost).
         contact_force_threshold: contact force above which a tactile region
             counts as touching ("light contact"), N.
-        step_size: gamma, the step as a fraction of the local-sphere
-            model's per-contact Newton step (dimensionless): the gradient
-            step is alpha = gamma R^2 (docs/method.md, "Step").
-        max_step: safety cap on any one virtual finger's displacement per
-            probe, m; the whole step is scaled down when it binds.
+        step_size: the step's length along the negative gradient: the
+            longest displacement of a virtual finger per probe at the full
+            step, m (the step is normalised on purpose: docs/method.md,
+            "Step"); the line search halves it on a rise.
         assumed_radius: radius R of the local-sphere model of the unknown
             surface used by the force gradient, m.
         moment_length: the length L that makes the moment error commensurate
@@ -105,11 +104,9 @@ class ControllerConfig:
     # was chosen on, and docs/method.md the principles of the search's.
     period: float = 0.01
     contact_force_threshold: float = 0.05
-    # A quarter of the per-contact Newton step of the local-sphere model;
-    # the cap (half the assumed radius: a normal turned by at most half a
-    # radian) is a safety bound (docs/method.md, "Step").
-    step_size: float = 0.25
-    max_step: float = 0.025
+    # "A small amount" [paper section 3]: R/5, a turn of 0.2 rad of the
+    # local-sphere model's normal per probe (docs/method.md, "Step").
+    step_size: float = 0.01
     assumed_radius: float = 0.05
     moment_length: float | None = None
     backtrack_shrink: float = 0.5

@@ -355,21 +355,24 @@ def combined_gradient(
     return force_term + moment_term if use_moment else force_term
 
 
+#: [ours] Below this, m per unit of the normalised step, the gradient has no
+#: direction to follow (the contacts are at a stationary point of the error).
+_NO_GRADIENT = 1e-12
+
+
 @dataclasses.dataclass(frozen=True)
 class RegraspStep:
     """One regrasp step and what it is made of.
 
     Attributes:
-        displacements: ``(k, 3)`` δx_i, metres (after the cap).
-        force_part: ``(k, 3)`` the force law's part of δx before the cap, m.
-        moment_part: ``(k, 3)`` the moment law's part before the cap, m.
-        capped: whether the cap shortened the step.
+        displacements: ``(k, 3)`` δx_i, metres.
+        force_part: ``(k, 3)`` the force law's part of δx, m.
+        moment_part: ``(k, 3)`` the moment law's part of δx, m.
     """
 
     displacements: np.ndarray
     force_part: np.ndarray
     moment_part: np.ndarray
-    capped: bool
 
     @property
     def moment_share(self) -> float:
@@ -385,67 +388,63 @@ def regrasp_step(
     normals: np.ndarray,
     *,
     step_size: float,
-    max_step: float,
     assumed_radius: float,
     moment_length: float,
     use_moment: bool = True,
 ) -> RegraspStep:
-    """Regrasp displacement of each contact, δx_i = −γ R² P_i g_i, capped.
+    """Regrasp displacement of each contact: a step of `step_size` along the
+    negative gradient, δx_i = −s P_i g_i / max_j |P_j g_j|.
 
     [paper §3] the controller displaces the contacts "by a small amount in the
-    direction of the negative error gradient". [ours] The step is measured
-    against the model's own curvature: on the local sphere of radius R the
-    force error's curvature for one contact is 1/R² (J_f,iᵀ J_f,i = P_i / R²)
-    and the moment error's, divided by L², is 1/L² (J_m,iᵀ J_m,i = P_i); with
-    L = R both laws have the curvature 1/R², so α = γ R² makes γ
-    (`step_size`, dimensionless) the fraction of a per-contact Newton step
-    each law takes (docs/method.md, "Step"). Displacements are 2-D: each is
+    direction of the negative error gradient": the step is normalised on
+    purpose, so that the contact that moves most moves `step_size` (s,
+    metres) and the others in proportion (docs/method.md, "Step"). A
+    curvature-scaled step (a fraction of the local-sphere model's Newton
+    step) stalls where the error has its maximum: two contacts with parallel
+    normals (both palm pads on the top of a cylinder) have a vanishing
+    gradient there, and the palmar search from such a start barely moved. The
+    line search across probes (`search`) makes the normalised step converge:
+    it halves the step where the error rises. Displacements are 2-D: each is
     projected onto its contact's tangent plane (lift-off and re-acquisition
     handle the normal direction); the tangent projection keeps the moment
-    part in the nullspace of J_f, since J_f P = J_f blockwise. The cap is a
-    safety bound: when some contact would move farther than ``max_step`` the
-    whole step is scaled down, so its direction (and the moment part's
-    nullspace property) is kept.
+    part in the nullspace of J_f, since J_f P = J_f blockwise, and the common
+    scale keeps the step's direction.
 
     Args:
         positions: Contact positions, ``(k, 3)``, metres.
         normals: Unit contact normals, ``(k, 3)``.
-        step_size: γ, the fraction of the per-contact Newton step, ≥ 0.
-        max_step: Largest displacement of any one contact, metres, ≥ 0.
+        step_size: s, the longest displacement of a contact, metres, ≥ 0.
         assumed_radius: R of the local-sphere model, metres, > 0.
         moment_length: L of the combined error, metres, > 0.
         use_moment: If False, descend the force error alone.
 
     Returns:
-        The step; all zeros for fewer than two contacts (a single contact
-        has nothing to oppose).
+        The step; all zeros for fewer than two contacts (a single contact has
+        nothing to oppose) and where the gradient vanishes.
 
     Raises:
-        ValueError: If ``step_size`` or ``max_step`` is negative.
+        ValueError: If ``step_size`` is negative.
     """
     if step_size < 0.0:
-        raise ValueError(f"step_size: {step_size} is not allowed; expected >= 0")
-    if max_step < 0.0:
-        raise ValueError(f"max_step: {max_step} is not allowed; expected >= 0 m")
+        raise ValueError(f"step_size: {step_size} is not allowed; expected >= 0 m")
     positions, normals = _as_contacts(positions, normals)
     count = normals.shape[0]
+    zeros = np.zeros((count, 3))
     if count < 2:
-        zeros = np.zeros((count, 3))
-        return RegraspStep(zeros, zeros, zeros, False)
+        return RegraspStep(zeros, zeros, zeros)
     force_term, moment_term = gradient_terms(positions, normals, assumed_radius,
                                              moment_length)
     if not use_moment:
         moment_term = np.zeros_like(moment_term)
     projectors = tangent_projectors(normals)
-    alpha = step_size * assumed_radius**2
-    force_part = -alpha * np.einsum("kij,kj->ki", projectors, force_term)
-    moment_part = -alpha * np.einsum("kij,kj->ki", projectors, moment_term)
-    displacements = force_part + moment_part
-    longest = float(np.linalg.norm(displacements, axis=1).max())
-    capped = longest > max_step
-    if capped:
-        displacements = displacements * (max_step / longest)
-    return RegraspStep(displacements, force_part, moment_part, capped)
+    force_dir = -np.einsum("kij,kj->ki", projectors, force_term)
+    moment_dir = -np.einsum("kij,kj->ki", projectors, moment_term)
+    longest = float(np.linalg.norm(force_dir + moment_dir, axis=1).max())
+    if longest * step_size < _NO_GRADIENT or longest == 0.0:
+        return RegraspStep(zeros, zeros, zeros)
+    scale = step_size / longest
+    force_part, moment_part = scale * force_dir, scale * moment_dir
+    return RegraspStep(force_part + moment_part, force_part, moment_part)
 
 
 def contact_displacements(

@@ -152,7 +152,7 @@ def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: 
     fingers, error (the active space's f'f + m'm / L^2), complete (1 when
     every virtual finger of the space was in touch), missing (the space's
     regions not in touch), attempts (re-acquisitions before this sensing),
-    decision, step_scale, step_length (m), capped and moment_share of the
+    decision, step_scale, step_length (m) and moment_share of the
     search's step, best_probe and best_error (the search's best so far),
     sim_time (s),
     max_penetration (m) and untracked_contacts (contacts on non-tactile robot
@@ -184,7 +184,6 @@ def probe_row(snapshot: ProbeSnapshot, space: OppositionSpace, max_penetration: 
         "decision": snapshot.decision,
         "step_scale": float(snapshot.step_scale),
         "step_length": float(snapshot.step_length),
-        "capped": int(snapshot.capped),
         "moment_share": float(snapshot.moment_share),
         "best_probe": int(snapshot.best_probe),
         "best_error": float(snapshot.best_error),

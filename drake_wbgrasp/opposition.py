@@ -224,7 +224,6 @@ def evaluate_space(
     sensed: dict[str, tuple[np.ndarray, np.ndarray]],
     *,
     step_size: float,
-    max_step: float,
     assumed_radius: float,
     moment_length: float,
 ) -> SpaceProbe:
@@ -239,7 +238,7 @@ def evaluate_space(
         sensed: Maps each tactile region in contact to (position (3,) in m,
             unit normal (3,) into the object), world frame. Regions that are
             not in the space are ignored.
-        step_size, max_step, assumed_radius, moment_length: as in
+        step_size, assumed_radius, moment_length: as in
             `grasp_math.regrasp_step`.
 
     Returns:
@@ -262,7 +261,7 @@ def evaluate_space(
     displacements = {region: np.zeros(3) for members, _, _ in fingers for region in members}
     if complete and len(fingers) >= 2:
         step = grasp_math.regrasp_step(
-            positions, normals, step_size=step_size, max_step=max_step,
+            positions, normals, step_size=step_size,
             assumed_radius=assumed_radius, moment_length=moment_length)
         for (members, _, _), displacement in zip(fingers, step.displacements, strict=True):
             for region in members:

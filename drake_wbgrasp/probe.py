@@ -53,7 +53,6 @@ class ProbeSnapshot:
         decision: what the search did next ("step", "backtrack", "hold").
         step_scale: the step's fraction of its full size.
         step_length: the longest displacement asked of a virtual finger, m.
-        capped: whether the cap shortened the step.
         moment_share: the moment law's share of the step (see
             `grasp_math.RegraspStep.moment_share`; 0 when the decision is
             not a step from here).
@@ -76,7 +75,6 @@ class ProbeSnapshot:
     decision: str = "step"
     step_scale: float = 1.0
     step_length: float = 0.0
-    capped: bool = False
     moment_share: float = 0.0
     best_probe: int = 0
     best_error: float = 0.0

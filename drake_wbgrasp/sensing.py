@@ -28,7 +28,7 @@ class Sensing:
     def _evaluate(self, space, sensed, scale: float) -> SpaceProbe:
         config = self.ph.config
         return evaluate_space(space, sensed, step_size=config.step_size * scale,
-                              max_step=config.max_step, assumed_radius=config.assumed_radius,
+                              assumed_radius=config.assumed_radius,
                               moment_length=self.ph.moment_length)
 
     def sense(self, tick, s: ControllerState) -> ControllerState:
@@ -110,14 +110,13 @@ class Sensing:
                                       for i in in_contact]).reshape(-1, 3)
             length = float(np.linalg.norm(step.step.displacements, axis=1).max()) \
                 if step.step is not None else 0.0
-            capped = bool(step.step is not None and step.step.capped)
             share = step.step.moment_share if step.step is not None else 0.0
         else:
             displacements = np.zeros((len(in_contact), 3))
             best = search.best
             length = search.scale * max((float(np.linalg.norm(d)) for *_, d in best.pending),
                                         default=0.0) if best is not None else 0.0
-            capped, share = False, 0.0
+            share = 0.0
         best = search.best
         return ProbeSnapshot(
             probe=probe, time=tick.time, space_index=tick.space_index,
@@ -126,7 +125,7 @@ class Sensing:
             forces=tick.force[in_contact].copy(), displacements=displacements,
             complete=evaluation.complete, missing=evaluation.missing_regions,
             attempts=s.attempts, space_error=evaluation.error, decision=decision.value,
-            step_scale=search.scale, step_length=length, capped=capped, moment_share=share,
+            step_scale=search.scale, step_length=length, moment_share=share,
             best_probe=best.probe if best else 0,
             best_error=best.error if best else 0.0)
 
@@ -136,7 +135,9 @@ class Sensing:
         probe's displacement."""
         ph, hk = self.ph, self.ph.hk
         search = s.search
-        if search is not None:
+        if search is not None and not s.reacquiring:
+            # The best probe's own lift: a re-acquisition's lift that follows
+            # it (same probe count) happens after its displacement.
             search = remember(search, s.probes_done, q_lift=s.qa_command.copy())
         s = s.evolve(search=search)
         best = search.best if search is not None else None

@@ -200,7 +200,9 @@ def test_run_writes_every_output(tmp_path, capsys):
     assert "9/9" in err  # the progress bar's last state
 
     names = {path.name for path in out_dir.iterdir()}
-    assert names == {*records.OUTPUT_FILES, records.RECORD_DIR}  # and no temporary files
+    # Every output but grasps.png, which needs the trials' grasp quality (the
+    # fake trials report none); and no temporary files.
+    assert names == {*records.OUTPUT_FILES, records.RECORD_DIR} - {"grasps.png"}
     assert sorted(path.name for path in (out_dir / records.RECORD_DIR).iterdir()) == sorted(
         [records.LOCK, records.MANIFEST]
         + [f"{e}-{t:05d}.json" for e in EXPERIMENTS for t in range(3)])

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+from drake_wbgrasp import outcome
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, columns, records
 
@@ -59,12 +60,14 @@ def test_the_command_end_to_end(tmp_path):
         assert float(row["net_force"]) >= 0 and float(row["net_moment"]) >= 0
         assert 0 <= float(row["max_penetration"]) <= 0.003
 
-    # trials.csv: leading columns, the random start, the physics checks, wall_s.
+    # trials.csv: leading columns, the random start, the physics checks, the
+    # trial's outcome (drake_wbgrasp.outcome), wall_s.
     with open(out_dir / "trials.csv", newline="") as stream:
         header = next(csv.reader(stream))
     assert header == [*columns.TRIAL_LEADING_COLUMNS, "yaw_deg", "tilt_x_deg", "tilt_y_deg",
                       "offset_along_m", "offset_across_m", "start_raise_m", "max_penetration_m",
-                      "min_joint_limit_margin_rad", "untracked_contacts", "wall_s"]
+                      "min_joint_limit_margin_rad", "untracked_contacts",
+                      *outcome.OUTCOME_KEYS, "wall_s"]
     trial_rows = analysis.read_csv(out_dir / "trials.csv")
     assert [(row["experiment"], row["trial"], row["status"]) for row in trial_rows] == [
         (name, str(trial), "ok") for name in EXPERIMENTS for trial in range(2)]

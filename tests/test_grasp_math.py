@@ -307,7 +307,7 @@ def test_moment_step_changes_force_only_to_second_order():
 
 
 def test_displacements_descend_force_error_on_sphere():
-    """A small contact_displacements step (γ = 1e-3) on a true sphere reduces ε_f."""
+    """A small contact_displacements step (0.1 mm) on a true sphere reduces ε_f."""
     generator = np.random.default_rng(6)
     center = np.array([0.0, 0.0, 0.5])
     for _ in range(20):
@@ -316,8 +316,7 @@ def test_displacements_descend_force_error_on_sphere():
         dut = grasp_math.contact_displacements(
             positions,
             normals,
-            step_size=1e-3,
-            max_step=0.01,
+            step_size=1e-4,
             assumed_radius=RADIUS,
             moment_length=RADIUS,
         )
@@ -327,7 +326,7 @@ def test_displacements_descend_force_error_on_sphere():
 
 
 def test_displacements_descend_force_error_with_moment_active():
-    """Where m ≠ 0 (spherical patches), the combined step (γ = 1e-3) still reduces ε_f."""
+    """Where m ≠ 0 (spherical patches), the combined step (0.1 mm) still reduces ε_f."""
     generator = np.random.default_rng(9)
     for _ in range(20):
         count = int(generator.integers(2, 6))
@@ -336,8 +335,7 @@ def test_displacements_descend_force_error_with_moment_active():
         dut = grasp_math.contact_displacements(
             positions,
             normals,
-            step_size=1e-3,
-            max_step=0.01,
+            step_size=1e-4,
             assumed_radius=RADIUS,
             moment_length=RADIUS,
         )
@@ -355,25 +353,18 @@ def test_moment_about_centroid_vanishes_on_a_sphere():
     )
 
 
-def test_force_only_descent_moves_by_projected_force():
-    """With use_moment=False contact i moves by −γ R² P_i J_f,iᵀ f = +γ R P_i f
-    (docs/method.md, "Step")."""
+def test_force_only_descent_moves_along_the_projected_force():
+    """With use_moment=False contact i moves along −P_i J_f,iᵀ f = P_i f / R, normalised:
+    the longest displacement is the step size s (docs/method.md, "Step")."""
     generator = np.random.default_rng(7)
     positions, normals = _sphere_contacts(generator, 3, np.zeros(3), RADIUS)
-    gamma = 1e-2
+    size = 0.01
     dut = grasp_math.contact_displacements(
-        positions,
-        normals,
-        step_size=gamma,
-        max_step=1.0,
-        assumed_radius=RADIUS,
-        moment_length=RADIUS,
-        use_moment=False,
-    )
-    force = grasp_math.net_force(normals)
-    expected = gamma * RADIUS * np.einsum(
-        "kij,j->ki", grasp_math.tangent_projectors(normals), force
-    )
+        positions, normals, step_size=size, assumed_radius=RADIUS, moment_length=RADIUS,
+        use_moment=False)
+    direction = np.einsum("kij,j->ki", grasp_math.tangent_projectors(normals),
+                          grasp_math.net_force(normals))
+    expected = size * direction / np.linalg.norm(direction, axis=1).max()
     np.testing.assert_allclose(dut, expected, atol=1e-15)
 
 
@@ -445,38 +436,40 @@ def test_the_moment_term_scales_as_one_over_the_length_squared():
 
 
 def _step(positions, normals, **options):
-    defaults = dict(step_size=0.25, max_step=1.0, assumed_radius=RADIUS,
-                    moment_length=RADIUS)
+    defaults = dict(step_size=0.01, assumed_radius=RADIUS, moment_length=RADIUS)
     return grasp_math.regrasp_step(positions, normals, **{**defaults, **options})
 
 
-def test_moment_part_of_the_step_stays_in_the_force_nullspace_and_the_cap_keeps_direction():
-    """J_f @ moment_part ≈ 0; a capped step is the uncapped one scaled down (parallel, its
-    longest displacement at the cap), so its moment part keeps the nullspace property."""
+def test_moment_part_of_the_step_stays_in_the_force_nullspace():
+    """J_f @ moment_part ≈ 0, and the step is its force and moment parts' sum."""
     generator = np.random.default_rng(13)
     for _ in range(10):
         count = int(generator.integers(2, 6))
         positions, normals, _ = _patch_contacts(generator, count, RADIUS)
         jacobian = grasp_math.force_jacobian(normals, RADIUS)
-        free = _step(positions, normals)
-        assert not free.capped
-        assert np.linalg.norm(free.moment_part) > 1e-6
-        assert np.abs(jacobian @ free.moment_part.ravel()).max() < 1e-9 * np.abs(
-            jacobian).max() * np.abs(free.moment_part).max()
-        np.testing.assert_allclose(free.displacements, free.force_part + free.moment_part)
-        longest = np.linalg.norm(free.displacements, axis=1).max()
-        cap = 0.3 * longest
-        capped = _step(positions, normals, max_step=cap)
-        assert capped.capped
-        scale = cap / longest
-        np.testing.assert_allclose(capped.displacements, scale * free.displacements,
+        step = _step(positions, normals)
+        assert np.linalg.norm(step.moment_part) > 1e-6
+        assert np.abs(jacobian @ step.moment_part.ravel()).max() < 1e-9 * np.abs(
+            jacobian).max() * np.abs(step.moment_part).max()
+        np.testing.assert_allclose(step.displacements, step.force_part + step.moment_part)
+
+
+@pytest.mark.parametrize("size", [0.005, 0.01, 0.02])
+def test_the_step_is_normalised_along_the_negative_gradient(size):
+    """The longest displacement is the step size, and the step is the tangent-projected
+    negative gradient scaled by one common factor (its direction kept), for any L."""
+    generator = np.random.default_rng(15)
+    for length in (RADIUS, 0.0254):
+        positions, normals, _ = _patch_contacts(generator, 4, RADIUS)
+        step = _step(positions, normals, step_size=size, moment_length=length)
+        assert np.linalg.norm(step.displacements, axis=1).max() == pytest.approx(size)
+        gradient = grasp_math.combined_gradient(positions, normals, RADIUS,
+                                                moment_length=length)
+        direction = -np.einsum("kij,kj->ki", grasp_math.tangent_projectors(normals), gradient)
+        scale = size / np.linalg.norm(direction, axis=1).max()
+        np.testing.assert_allclose(step.displacements, scale * direction, atol=1e-15)
+        np.testing.assert_allclose(np.einsum("ki,ki->k", step.displacements, normals), 0.0,
                                    atol=1e-15)
-        assert np.linalg.norm(capped.displacements, axis=1).max() == pytest.approx(cap)
-        # The capped step's moment part, what is left after its force part is taken out.
-        moment_left = capped.displacements - scale * capped.force_part
-        np.testing.assert_allclose(moment_left, scale * capped.moment_part, atol=1e-15)
-        assert np.abs(jacobian @ moment_left.ravel()).max() < 1e-9 * np.abs(
-            jacobian).max() * np.abs(free.moment_part).max()
 
 
 def test_moment_share_is_a_fraction_and_zero_without_the_moment():
@@ -496,38 +489,18 @@ def test_moment_share_is_a_fraction_and_zero_without_the_moment():
     assert _step(couple, opposed).moment_share == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("gamma", [0.1, 0.25, 1.0])
-def test_step_size_is_the_fraction_of_the_per_contact_newton_step(gamma):
-    """δx_i = −γ R² P_i g_i; moved alone, one contact takes γ of the linear model's way to
-    zero: the tangential net force shrinks by 1 − γ (two contacts on a sphere, m = 0), and,
-    with L = R, a couple's moment shrinks by 1 − γ (offset antipodal contacts, f = 0)."""
-    positions, normals = _sphere_contacts(np.random.default_rng(15), 2, np.zeros(3), RADIUS)
-    step = _step(positions, normals, step_size=gamma)
-    gradient = grasp_math.combined_gradient(positions, normals, RADIUS, moment_length=RADIUS)
-    projectors = grasp_math.tangent_projectors(normals)
-    np.testing.assert_allclose(
-        step.displacements, -gamma * RADIUS**2 * np.einsum("kij,kj->ki", projectors, gradient)
-    )
-    force = grasp_math.net_force(normals)
-    jacobian = grasp_math.force_jacobian(normals, RADIUS)
-    for contact in range(2):
-        alone = _displacement_matrix(2, contact, step.displacements[contact])
-        linear_force = force + jacobian @ alone.ravel()
-        np.testing.assert_allclose(projectors[contact] @ linear_force,
-                                   (1 - gamma) * projectors[contact] @ force, atol=1e-12)
+def test_a_couple_is_reduced_by_the_moment_step():
+    """Offset antipodal contacts (f = 0, m ≠ 0): the step is all moment, moves each contact
+    by the step size, and lowers the couple to first order (the linear model's moment
+    shrinks)."""
     positions = np.array([[RADIUS, 0.0, 0.01], [-RADIUS, 0.0, -0.01]])
     normals = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     moment = grasp_math.net_moment(positions, normals)
-    step = _step(positions, normals, step_size=gamma)
-    assert not step.capped
+    step = _step(positions, normals, step_size=0.004)
+    np.testing.assert_allclose(np.linalg.norm(step.displacements, axis=1), 0.004)
     jacobian = grasp_math.moment_jacobian(positions, normals)
-    for contact in range(2):
-        alone = _displacement_matrix(2, contact, step.displacements[contact])
-        np.testing.assert_allclose(moment + jacobian @ alone.ravel(), (1 - gamma) * moment,
-                                   atol=1e-12)
-    # With L ≠ R the moment law's step is scaled by (R / L)².
-    short = _step(positions, normals, step_size=gamma, moment_length=RADIUS / 2)
-    np.testing.assert_allclose(short.displacements, 4.0 * step.displacements)
+    linear = moment + jacobian @ step.displacements.ravel()
+    assert np.linalg.norm(linear) < np.linalg.norm(moment)
 
 
 # --- Hand-made cases. ---
@@ -542,7 +515,7 @@ def test_antipodal_contacts_have_zero_wrench_and_do_not_move():
     assert grasp_math.force_error(normals) == 0.0
     assert grasp_math.moment_error(positions, normals) == 0.0
     dut = grasp_math.contact_displacements(
-        positions, normals, step_size=0.25, max_step=0.01, assumed_radius=RADIUS,
+        positions, normals, step_size=0.01, assumed_radius=RADIUS,
         moment_length=RADIUS,
     )
     np.testing.assert_allclose(dut, 0.0, atol=1e-15)
@@ -593,7 +566,6 @@ def test_single_contact_does_not_move():
         np.array([[RADIUS, 0.0, 0.0]]),
         np.array([[-1.0, 0.0, 0.0]]),
         step_size=1.0,
-        max_step=0.01,
         assumed_radius=RADIUS,
         moment_length=RADIUS,
     )
@@ -605,19 +577,13 @@ def test_single_contact_does_not_move():
     )) == pytest.approx(0.0)
 
 
-def test_displacements_are_capped_and_tangent():
-    """No displacement exceeds max_step, the cap is reached, and δx_i ⟂ n_i (γ = 1, a
-    full Newton step, far past the cap)."""
+def test_displacements_are_normalised_and_tangent():
+    """The longest displacement is the step size, and δx_i ⟂ n_i."""
     generator = np.random.default_rng(8)
     positions, normals = _sphere_contacts(generator, 5, np.zeros(3), RADIUS)
-    max_step = 0.005
     dut = grasp_math.contact_displacements(
-        positions, normals, step_size=1.0, max_step=max_step, assumed_radius=RADIUS,
-        moment_length=RADIUS,
-    )
-    lengths = np.linalg.norm(dut, axis=1)
-    assert np.all(lengths <= max_step * (1 + 1e-12))
-    assert lengths.max() == pytest.approx(max_step)
+        positions, normals, step_size=0.005, assumed_radius=RADIUS, moment_length=RADIUS)
+    assert np.linalg.norm(dut, axis=1).max() == pytest.approx(0.005)
     np.testing.assert_allclose(np.einsum("ki,ki->k", dut, normals), 0.0, atol=1e-15)
 
 
@@ -682,7 +648,7 @@ def test_space_displacements_shared_within_virtual_finger():
         "middle_distal": _cylinder_contact(3.1, 0.0),
         "ring_proximal": _cylinder_contact(3.5, -0.02),  # Not in the space.
     }
-    kwargs = dict(step_size=0.05, max_step=0.01, assumed_radius=RADIUS, moment_length=RADIUS)
+    kwargs = dict(step_size=0.05, assumed_radius=RADIUS, moment_length=RADIUS)
     dut = opposition.space_displacements(opposition.THUMB_FINGERS, sensed, **kwargs)
     assert set(dut) == set(sensed) - {"ring_proximal"}
     np.testing.assert_array_equal(dut["thumb_distal"], dut["palm_thumb_base"])
@@ -718,7 +684,6 @@ def test_space_displacements_zero_with_one_virtual_finger_in_contact():
         opposition.THUMB_FINGERS,
         sensed,
         step_size=1.0,
-        max_step=0.01,
         assumed_radius=RADIUS,
         moment_length=RADIUS,
     )
@@ -726,7 +691,7 @@ def test_space_displacements_zero_with_one_virtual_finger_in_contact():
     for displacement in dut.values():
         np.testing.assert_array_equal(displacement, 0.0)
     probe = opposition.evaluate_space(
-        opposition.THUMB_FINGERS, sensed, step_size=1.0, max_step=0.01,
+        opposition.THUMB_FINGERS, sensed, step_size=1.0,
         assumed_radius=RADIUS, moment_length=RADIUS,
     )
     assert not probe.complete and probe.step is None

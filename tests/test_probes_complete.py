@@ -198,12 +198,12 @@ def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypa
 def test_the_best_grasps_lifted_configuration_is_its_own_lifts_end(monkeypatch):
     """The best grasp's q_lift (where RETURN_TO_BEST goes back to) is the command at the end
     of the best probe's own lift, at every step after it, also when the next probe lets go to
-    close again (trial 2: probe 2 is the best and probe 3 is re-acquired once)."""
+    close again (trial 10: probe 5 is the best and probe 6 is re-acquired)."""
     _, result, _, records = _run_recording(
-        monkeypatch, "experiment: {trials: 3, probes: 3, switch_probe: 3}", "palmar", 2)
+        monkeypatch, "experiment: {trials: 11, probes: 6, switch_probe: 3}", "palmar", 10)
     assert result.status == "ok", result.message
     rows = result.probes
-    assert rows[1]["best_probe"] == 2 and rows[2]["attempts"] >= 1  # the case in question
+    assert rows[4]["best_probe"] == 5 and rows[5]["attempts"] >= 1  # the case in question
     lift_end = {}  # scored probe -> the command at the end of its lift
     for (before, _), (after, _) in _transitions(records):
         if before.mode == Mode.LIFT and not before.reacquiring:

@@ -37,7 +37,6 @@ PROBE_COLUMNS = (
     "decision",
     "step_scale",
     "step_length",
-    "capped",
     "moment_share",
     "best_probe",
     "best_error",

@@ -54,10 +54,9 @@ def _by_trial(rows: Iterable[Mapping], experiment: str) -> list[list[Mapping]]:
 def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
     """The search's behaviour in one experiment, over its successful trials'
     probes: share of complete probes, re-acquisitions, decisions, the moment
-    law's share of the step and how often the cap binds (steps from the
-    probe only), the mean change of net force between successive probes
-    after SAWTOOTH_FROM_PROBE, and how often each fingertip touched in the
-    thumb-fingers space's probes."""
+    law's share of the step (steps from the probe only), the mean change of
+    net force between successive probes after SAWTOOTH_FROM_PROBE, and how
+    often each fingertip touched in the thumb-fingers space's probes."""
     trials = _by_trial(rows, experiment)
     probes = [row for trial in trials for row in trial]
     steps = [row for row in probes if row.get("decision") == "step"
@@ -68,11 +67,10 @@ def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
     distal = [row for row in probes if row.get("opposition_space") == "thumb_fingers"]
     return {
         "probes": len(probes),
-        "complete_share": _share(int(to_float(r.get("complete", 1))) == 1 for r in probes),
+        "complete_share": _share(to_float(r.get("complete", 1)) != 0.0 for r in probes),
         "reacquisitions_per_probe": _mean(to_float(r.get("attempts", 0)) for r in probes),
         "backtrack_share": _share(r.get("decision") == "backtrack" for r in probes),
         "moment_share_median": _median(to_float(r.get("moment_share")) for r in steps),
-        "cap_binds_share": _share(int(to_float(r.get("capped", 0))) == 1 for r in steps),
         "step_length_median_m": _median(to_float(r.get("step_length")) for r in steps),
         "net_force_jump_mean": _mean(jumps),
         "fingertip_touch_share": {
@@ -139,17 +137,19 @@ def search_lines(summary: Mapping) -> list[str]:
              "member in touch; an incomplete one is let go and closed again, up to "
              "`controller.max_reacquire` times, then logged with `complete` 0. The "
              "claims and figures use every logged probe as sensed, incomplete ones "
-             "included. Moment share and cap are over the steps taken from a probe "
-             f"(not backtracks). The jump is the mean |change of net force| between "
+             "included. The step is normalised on purpose (its longest displacement "
+             "is `controller.step_size` times the search's step scale: no cap). "
+             "The moment share is over the steps taken from a probe (not "
+             "backtracks). The jump is the mean |change of net force| between "
              f"successive probes after probe {SAWTOOTH_FROM_PROBE}.", "",
              "| experiment | probes | complete | re-acquisitions / probe | backtracks | "
-             "moment share (median) | cap binds | step (median, mm) | jump (N) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "moment share (median) | step (median, mm) | jump (N) |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, s in summary.get("search", {}).items():
         lines.append(
             f"| {name} | {s['probes']} | {_n(s['complete_share'])} | "
             f"{_n(s['reacquisitions_per_probe'])} | {_n(s['backtrack_share'])} | "
-            f"{_n(s['moment_share_median'])} | {_n(s['cap_binds_share'])} | "
+            f"{_n(s['moment_share_median'])} | "
             f"{_n(s['step_length_median_m'] * 1000)} | {_n(s['net_force_jump_mean'])} |")
     tips = {name: s["fingertip_touch_share"] for name, s in summary.get("search", {}).items()
             if s["fingertip_touch_share"]}

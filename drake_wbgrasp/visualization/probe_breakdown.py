@@ -116,7 +116,7 @@ def explain_probe(snapshot: ProbeSnapshot, space: OppositionSpace,
     if snapshot.decision == "step" and snapshot.complete:
         displacements = grasp_math.contact_displacements(
             positions, normals, step_size=config.step_size * snapshot.step_scale,
-            max_step=config.max_step, assumed_radius=R, moment_length=L)
+            assumed_radius=R, moment_length=L)
     else:
         displacements = np.zeros((k, 3))
     return ProbeBreakdown(
