@@ -78,7 +78,7 @@ PALMAR = OppositionSpace(
     move_arm=True,
     move_hand=False,
     # Measured: seed 0, trials 0-19, 12 probes at step_size 0 (219 pairs).
-    regrasp_noise=0.020,
+    regrasp_noise=0.018,
 )
 
 # [paper §5.2, Fig. 2a] Thumb-fingers opposition: VF1 is the thumb tip with the

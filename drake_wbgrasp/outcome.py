@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
+from scipy.spatial import QhullError
 
 from drake_wbgrasp import grasp_quality
 from drake_wbgrasp.probe import ProbeSnapshot
@@ -76,6 +77,16 @@ def true_contacts(scenario: Scenario, positions: np.ndarray
     return (X_WC.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
 
 
+def _quality(positions, normals, options) -> dict:
+    """`grasp_quality.quality_from_contacts`, or NaN where Qhull cannot
+    build the hull (a topology error on nearly degenerate wrenches): an
+    evaluation never fails the trial it evaluates."""
+    try:
+        return grasp_quality.quality_from_contacts(positions, normals, **options)
+    except (QhullError, RuntimeError):
+        return {"force_closure": math.nan, "epsilon_l1": math.nan, "epsilon_linf": math.nan}
+
+
 def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     """Force closure and the Ferrari-Canny epsilons (L1, L-infinity) of the
     last probe's contacts, as sensed and as they truly are, with mu the
@@ -90,14 +101,16 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
     center, length = np.asarray(c.position, dtype=float), c.radius
     options = dict(mu=mu, center=center, length=length, linf_tolerance=LINF_TOLERANCE)
-    sensed = grasp_quality.quality_from_contacts(snapshot.positions, snapshot.normals,
-                                                 **options)
+    sensed = _quality(snapshot.positions, snapshot.normals, options)
     points, normals = true_contacts(scenario, snapshot.positions)
-    true = grasp_quality.quality_from_contacts(points, normals, **options)
+    true = _quality(points, normals, options)
     cosines = np.clip(np.einsum("ij,ij->i", normals, snapshot.normals), -1.0, 1.0)
-    return {"force_closure": int(sensed["force_closure"]),
+    def closure(q):
+        return math.nan if q["force_closure"] is math.nan else int(q["force_closure"])
+
+    return {"force_closure": closure(sensed),
             "epsilon_l1": sensed["epsilon_l1"], "epsilon_linf": sensed["epsilon_linf"],
-            "force_closure_true": int(true["force_closure"]),
+            "force_closure_true": closure(true),
             "epsilon_l1_true": true["epsilon_l1"], "epsilon_linf_true": true["epsilon_linf"],
             "sensing_position_error_m": float(np.linalg.norm(
                 points - snapshot.positions, axis=1).max()),

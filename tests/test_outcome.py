@@ -83,3 +83,24 @@ def test_quality_outcome_of_no_contacts_is_not_a_number():
     """A probe with no contact has no quality (NaN), not a made-up zero."""
     assert outcome.quality_outcome(load_scenario(), None) == pytest.approx(
         dict.fromkeys(outcome.OUTCOME_KEYS[7:], math.nan), nan_ok=True)
+
+
+def test_a_hull_qhull_cannot_build_gives_nan_not_a_failed_trial(monkeypatch):
+    """Where Qhull raises (a topology error on nearly degenerate wrenches, seen on a
+    proximal-distal final grasp), the quality is NaN and no exception leaves the outcome."""
+    from scipy.spatial import QhullError
+
+    from drake_wbgrasp import grasp_quality
+    from drake_wbgrasp.probe import ProbeSnapshot
+
+    def raises(*args, **kwargs):
+        raise QhullError("QH6271 qhull topology error")
+
+    monkeypatch.setattr(grasp_quality, "quality_from_contacts", raises)
+    snapshot = ProbeSnapshot(probe=1, time=0.0, space_index=0, regions=("a", "b"),
+                             positions=np.array(POSITIONS[:2]), normals=np.array(NORMALS[:2]),
+                             forces=np.ones(2), displacements=np.zeros((2, 3)))
+    result = outcome.quality_outcome(load_scenario(), snapshot)
+    assert all(math.isnan(result[key]) for key in ("force_closure", "epsilon_l1",
+                                                   "epsilon_linf_true"))
+    assert math.isfinite(result["sensing_position_error_m"])
