@@ -9,17 +9,20 @@ import dataclasses
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from drake_wbgrasp import objects
 from drake_wbgrasp.controller import GraspController
 from drake_wbgrasp.errors import InputError, one_line
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.hand_model import HandDescription
 from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf
 from drake_wbgrasp.logger import ProbeLogger
+from drake_wbgrasp.object_geometry import box_vertices
 from drake_wbgrasp.opposition import (
     order_proximal_to_distal,
     region_depths_from_plant,
     validate_opposition_space,
 )
+from drake_wbgrasp.penetration import ObjectPenetration
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import (
     ARM_JOINTS,
@@ -31,7 +34,6 @@ from drake_wbgrasp.scene import (
     TACTILE_REGIONS,
     Scene,
     add_scene,
-    box_vertices,
 )
 from drake_wbgrasp.sequencer import OppositionSpaceSequencer
 from drake_wbgrasp.tactile import TactileSensor
@@ -201,7 +203,7 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
         coupling = coupling_from_sdf(model.read())
     kinematics = ActuatedKinematics(plant, scene.robot, coupling)
     hand = describe_hand(scene, kinematics)
-    config = scenario.controller
+    config = controller_config(scenario)
 
     sensor = builder.AddNamedSystem("tactile_sensor", TactileSensor(
         TACTILE_REGIONS, scene.region_geometry, scene.robot_geometries))
@@ -252,6 +254,18 @@ def build_grasp_diagram(scenario: Scenario, experiment: str = "proximal-distal",
                         logger=logger, preshape=preshape)
 
 
+def controller_config(scenario: Scenario):
+    """The controller's parameters for the scenario's object: a non-convex
+    object (a mesh whose volume is short of its hull's, `objects.is_convex`)
+    runs with `assume_convex` off, whatever the scenario says; otherwise
+    `scenario.controller` as it is. The controller still knows the object only
+    by touch: this is the experimenter telling it which rule is safe."""
+    config = scenario.controller
+    if config.assume_convex and not objects.is_convex(scenario.object):
+        return dataclasses.replace(config, assume_convex=False)
+    return config
+
+
 def _add_logger(builder, scenario: Scenario, scene: Scene, controller, sensor) -> ProbeLogger:
     """The probe logger, watching the robot's joint limits and the scene's
     penetration, fed by the controller's probes."""
@@ -260,7 +274,8 @@ def _add_logger(builder, scenario: Scenario, scene: Scene, controller, sensor) -
                          (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
     logger = builder.AddNamedSystem("probe_logger", ProbeLogger(
         spaces=scenario.opposition_spaces, period=scenario.controller.period,
-        metric_regions=scenario.metric_regions, position_limits=robot_limits))
+        metric_regions=scenario.metric_regions, position_limits=robot_limits,
+        penetration=ObjectPenetration(scene.object_geometry, scenario.object)))
     builder.Connect(plant.get_state_output_port(scene.robot), logger.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("last_probe"), logger.GetInputPort("last_probe"))
     builder.Connect(controller.GetOutputPort("probes_done"), logger.GetInputPort("probes_done"))

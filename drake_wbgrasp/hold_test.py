@@ -1,7 +1,7 @@
 """Does the grasp hold? A physical hold test of a trial's final grasp.
 
-The trial's plant has the cylinder welded in place (the paper's object does
-not move). Here a diagram of its own has the same hand-arm and the cylinder
+The trial's plant has the object welded in place (the paper's object does
+not move). Here a diagram of its own has the same hand-arm and the object
 as a free body (`scene.add_scene(..., floating_object=True)`), gravity off
 for both as in the trials; the object's weight is applied to its centre as
 an external force (`ObjectLoad`, into the plant's applied spatial force
@@ -31,11 +31,12 @@ its closing direction), the arm keeps its command.
      50 N/s (the object's inertia and the contacts' damping resist a fast
      ramp).
 Every step is watched as in the trials: NaN, penetration (the logger's
-exact box-in-cylinder depth, at the object's current pose), joint limits;
-a violation ends the test with status "failed".
+exact depth of a robot box in the object, `penetration.ObjectPenetration`,
+at the object's current pose), joint limits; a violation ends the test with
+status "failed".
 
-The default cylinder (rpy 0, 90, 0 degrees) has its frame's x axis along
-the world's -z: its "+x" direction is down.
+The default object pose (rpy 0, 90, 0 degrees) has its frame's x axis
+along the world's -z: its "+x" direction is down.
 """
 
 from __future__ import annotations
@@ -47,14 +48,13 @@ import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Box, Cylinder
 from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, EventStatus, LeafSystem
 
-from drake_wbgrasp.logger import box_in_cylinder_depth
+from drake_wbgrasp.penetration import ObjectPenetration
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import CLOSING_DIRECTION, add_scene
 from drake_wbgrasp.trial import JOINT_LIMIT_TOLERANCE
@@ -240,7 +240,7 @@ class HoldTester:
     fresh contexts.
 
     Args:
-        scenario: the run's scenario (its hold_test, cylinder, plant config
+        scenario: the run's scenario (its hold_test, object, plant config
             and max_penetration).
         meshcat: if given, a MeshcatVisualizer for `replay`, which publishes
             its frames itself (the runs do not publish: a period of 1e6 s).
@@ -251,7 +251,7 @@ class HoldTester:
         builder = DiagramBuilder()
         self.scene = scene = add_scene(builder, scenario, floating_object=True)
         plant = self._plant = scene.plant
-        self._object = plant.GetBodyByName(scene.cylinder_body_name)
+        self._object = plant.GetBodyByName(scene.object_body_name)
         self.load = builder.AddNamedSystem("object_load", ObjectLoad(self._object.index()))
         builder.Connect(self.load.GetOutputPort("applied_spatial_force"),
                         plant.get_applied_spatial_force_input_port())
@@ -272,13 +272,7 @@ class HoldTester:
                                            for j in joints])
         self._limits = tuple(plant.GetPositionsFromArray(scene.robot, limits) for limits in
                              (plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()))
-        inspector = scene.scene_graph.model_inspector()
-        self._boxes = {g: 0.5 * np.asarray(inspector.GetShape(g).size())
-                       for g in scene.robot_geometries
-                       if isinstance(inspector.GetShape(g), Box)}
-        cylinder = next(g for g in plant.GetCollisionGeometriesForBody(self._object)
-                        if isinstance(inspector.GetShape(g), Cylinder))
-        self._cylinder = (cylinder, scenario.cylinder.radius, scenario.cylinder.length)
+        self._penetration = ObjectPenetration(scene.object_geometry, scenario.object)
         self._weight = scenario.hold_test.mass_kg * float(
             np.linalg.norm(plant.gravity_field().gravity_vector()))
         self._simulator = Simulator(self.diagram)
@@ -311,16 +305,8 @@ class HoldTester:
         self._min_margin = min(self._min_margin, margin)
         query = self.scene.scene_graph.get_query_output_port().Eval(
             self.scene.scene_graph.GetMyContextFromRoot(root_context))
-        cylinder, radius, length = self._cylinder
-        for pair in query.ComputePointPairPenetration():
-            if pair.depth <= self._max_penetration:
-                continue
-            box = pair.id_A if pair.id_A in self._boxes else pair.id_B
-            depth = pair.depth
-            if box in self._boxes and cylinder in (pair.id_A, pair.id_B):
-                depth = box_in_cylinder_depth(query.GetPoseInWorld(box), self._boxes[box],
-                                              query.GetPoseInWorld(cylinder), radius, length)
-            self._max_penetration = max(self._max_penetration, depth)
+        self._max_penetration = self._penetration.deepest(
+            query, query.ComputePointPairPenetration(), self._max_penetration)
         if margin < -JOINT_LIMIT_TOLERANCE:
             return f"joint past its limit by {-margin:.3g} rad"
         bound = self.scenario.hold_test.max_penetration_m
@@ -339,7 +325,7 @@ class HoldTester:
                 instance's, coupled joints included), rad.
             robot_command: the controller's final desired state (or its
                 positions alone), actuated joints, rad.
-            X_WO: the object's pose; the scenario's cylinder pose if None.
+            X_WO: the object's pose; the scenario's object pose if None.
             directions: names of the directions to test (DIRECTIONS); all
                 if None. The others keep DirectionResult's defaults.
             slip: also run each direction's slip ramp.

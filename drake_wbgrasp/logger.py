@@ -8,18 +8,16 @@ space; the active space's own wrench and error are logged beside them.
 from __future__ import annotations
 
 import dataclasses
-import math
 import operator
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import Box, Cylinder
 from pydrake.systems.framework import LeafSystem
 
 from drake_wbgrasp import grasp_math
 from drake_wbgrasp.opposition import OppositionSpace, space_wrench
+from drake_wbgrasp.penetration import ObjectPenetration
 from drake_wbgrasp.probe import ProbeSnapshot
-from drake_wbgrasp.scene import BOX_VERTEX_SIGNS, box_vertices
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,84 +42,6 @@ class ProbeLog:
 
     def __deepcopy__(self, memo):
         return self
-
-
-_PAIRS: dict = {}
-
-
-def _pairs(n: int) -> np.ndarray:
-    """(P, 2) every pair (i < j) among n points, in row order; one pair
-    (0, 0) for a single point."""
-    pairs = _PAIRS.get(n)
-    if pairs is None:
-        pairs = np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
-        _PAIRS[n] = pairs
-    return pairs
-
-
-#: The 12 edges of a box: vertex pairs that differ in one coordinate.
-_BOX_EDGES = np.array([(i, j) for i, j in _pairs(8)
-                       if np.count_nonzero(BOX_VERTEX_SIGNS[i] != BOX_VERTEX_SIGNS[j]) == 1])
-
-
-def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
-                          length: float = math.inf) -> float:
-    """How deep (m) a box reaches into a cylinder of the given length (along
-    its frame's z, centred on its origin; infinite if not given): 0 if it
-    does not reach in.
-
-    The part of the box between the two end-cap planes is a convex
-    polyhedron whose vertices are the box's vertices between them and the
-    crossings of its 12 edges with them. It projects along the axis onto a
-    convex polygon, the hull of its projected vertices; every segment
-    between two of them lies in that hull and its boundary is made of such
-    segments, so the least distance from the axis to the polygon is the
-    least over those segments (the axis passing through the box is not a
-    case here: it would mean a depth of a whole radius), and the radius less
-    it is how deep the box reaches below the curved side. A point's depth in
-    the cylinder is the lesser of its depths below the side and below the
-    nearer cap, so the result, the lesser of the deepest below the side and
-    the deepest below a cap, is exact where one point is deepest in both
-    (away from the caps: the side's depth) and never under-states.
-
-    [ours] The logger's penetration watch uses this for the robot's boxes
-    against the cylinder instead of the scene graph's point-pair depth,
-    which for box-cylinder pairs (FCL's GJK/EPA) can jump: 3.06 mm reported
-    where the box reaches 1.03 mm in, in a step where the box hardly moved.
-    Without the caps it reported a fingertip reaching past a cap 3.17 mm
-    "in" while its contact carried no force.
-    """
-    vertices = X_WB.multiply(box_vertices(half_extents).T).T - X_WC.translation()
-    axis = X_WC.rotation().col(2)
-    along = vertices @ axis
-    half = 0.5 * length
-    if math.isfinite(half):
-        points = [vertices[np.abs(along) <= half]]
-        for cap in (-half, half):
-            i, j = _BOX_EDGES[:, 0], _BOX_EDGES[:, 1]
-            crossing = (along[i] - cap) * (along[j] - cap) < 0.0
-            if crossing.any():
-                i, j = i[crossing], j[crossing]
-                t = (cap - along[i]) / (along[j] - along[i])
-                points.append(vertices[i] + t[:, None] * (vertices[j] - vertices[i]))
-        vertices = np.concatenate(points)
-        if len(vertices) == 0:
-            return 0.0
-        along = vertices @ axis
-    radial = vertices - np.outer(along, axis)  # perpendicular to the axis
-    pairs = _pairs(len(vertices))
-    a, b = radial[pairs[:, 0]], radial[pairs[:, 1]]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(-np.einsum("ij,ij->i", a, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
-    nearest = a + t[:, None] * ab
-    distance = float(np.sqrt(np.einsum("ij,ij->i", nearest, nearest).min()))
-    below_side = radius - distance
-    if not math.isfinite(half):
-        return max(0.0, below_side)
-    below_cap = half - (0.0 if along.min() <= 0.0 <= along.max() else np.abs(along).min())
-    return max(0.0, min(below_side, float(below_cap)))
-
 
 
 def _wrench(positions: np.ndarray, normals: np.ndarray) -> tuple[float, float]:
@@ -203,10 +123,16 @@ class ProbeLogger(LeafSystem):
 
     State:
         one abstract `ProbeLog`.
+
+    Args:
+        penetration: measures a robot box's depth into the object exactly
+            (`penetration.ObjectPenetration`); None: each pair's depth as
+            the scene graph reports it.
     """
 
     def __init__(self, *, spaces: list[OppositionSpace], period: float,
-                 metric_regions=None, position_limits=None):
+                 metric_regions=None, position_limits=None,
+                 penetration: ObjectPenetration | None = None):
         super().__init__()
         self._spaces = list(spaces)
         self._metric_regions = None if metric_regions is None else frozenset(metric_regions)
@@ -225,29 +151,13 @@ class ProbeLogger(LeafSystem):
             self._limits = (lower.tolist(), upper.tolist())
             self._robot_state = self.DeclareVectorInputPort("robot_state", 2 * len(lower))
         self._log_index = self.DeclareAbstractState(AbstractValue.Make(ProbeLog()))
-        # (id_A, id_B) -> () or (box id, half extents, cylinder id, radius, length)
-        self._pair_kind: dict = {}
+        self._penetration = penetration
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     def _pair_depth(self, query, pair) -> float:
-        key = (pair.id_A, pair.id_B)
-        kind = self._pair_kind.get(key)
-        if kind is None:
-            inspector = query.inspector()
-            shapes = {i: inspector.GetShape(i) for i in key}
-            boxes = [i for i in key if isinstance(shapes[i], Box)]
-            cylinders = [i for i in key if isinstance(shapes[i], Cylinder)]
-            kind = ()
-            if len(boxes) == 1 and len(cylinders) == 1:
-                box, cylinder = shapes[boxes[0]], shapes[cylinders[0]]
-                kind = (boxes[0], 0.5 * np.asarray(box.size()),
-                        cylinders[0], cylinder.radius(), cylinder.length())
-            self._pair_kind[key] = kind
-        if not kind:
+        if self._penetration is None:
             return pair.depth
-        box_id, half, cylinder_id, radius, length = kind
-        return box_in_cylinder_depth(query.GetPoseInWorld(box_id), half,
-                                     query.GetPoseInWorld(cylinder_id), radius, length)
+        return self._penetration.depth(query, pair)
 
     def log(self, context) -> list[dict]:
         """The rows logged so far."""
@@ -265,8 +175,8 @@ class ProbeLogger(LeafSystem):
         query = self._query.Eval(context)
         for pair in query.ComputePointPairPenetration():
             if pair.depth > depth:
-                # A new deepest: a robot box against the cylinder is measured
-                # exactly (`box_in_cylinder_depth`); other pairs as reported.
+                # A new deepest: a robot box against the object is measured
+                # exactly (`penetration.ObjectPenetration`).
                 depth = max(depth, self._pair_depth(query, pair))
         # (Counts, carried as exact floats: int() reads them; numpy's round
         # costs more than the rest of the line.)

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
 
 from drake_wbgrasp import grasp_quality
+from drake_wbgrasp.object_geometry import object_geometry, object_pose
 from drake_wbgrasp.probe import ProbeSnapshot
 from drake_wbgrasp.scenario import Scenario
 
@@ -40,7 +40,7 @@ def search_outcome(rows: list[dict]) -> dict:
     grasp, as logged: net force and moment over the paper's contacts (N,
     N*m) and the active space's error (N^2)."""
     if not rows:
-        return {key: math.nan for key in OUTCOME_KEYS[:7]}
+        return dict.fromkeys(OUTCOME_KEYS[:7], math.nan)
     last = rows[-1]
     best_probe = int(last.get("best_probe") or last["probe"])
     best = next((row for row in rows if int(row["probe"]) == best_probe), last)
@@ -53,27 +53,14 @@ def search_outcome(rows: list[dict]) -> dict:
 def true_contacts(scenario: Scenario, positions: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The true object's surface point nearest each sensed contact position,
-    and the object's normal there, into the object (the cylinder's side or
-    an end cap), world, m."""
-    c = scenario.cylinder
-    X_WC = RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
-    p_C = X_WC.inverse().multiply(np.asarray(positions, dtype=float).T).T
-    points, normals = [], []
-    for p in p_C:
-        radial = np.array([p[0], p[1], 0.0])
-        rho = float(np.linalg.norm(radial))
-        u = radial / rho if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
-        side = np.array([*(c.radius * u[:2]), np.clip(p[2], -c.length / 2, c.length / 2)])
-        cap_z = math.copysign(c.length / 2, p[2])
-        cap = np.array([*(min(rho, c.radius) * u[:2]), cap_z])
-        if np.linalg.norm(p - side) <= np.linalg.norm(p - cap):
-            points.append(side)
-            normals.append(-np.array([u[0], u[1], 0.0]))
-        else:
-            points.append(cap)
-            normals.append(np.array([0.0, 0.0, -math.copysign(1.0, p[2])]))
-    R = X_WC.rotation().matrix()
-    return (X_WC.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
+    and the object's normal there, into the object (a cylinder's side or an
+    end cap, a box's nearest face, a mesh's nearest triangle:
+    `object_geometry`), world, m."""
+    X_WO = object_pose(scenario.object)
+    p_O = X_WO.inverse().multiply(np.asarray(positions, dtype=float).T).T
+    points, normals = object_geometry(scenario.object).nearest_surface(p_O)
+    R = X_WO.rotation().matrix()
+    return (X_WO.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
 
 
 def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
@@ -81,14 +68,17 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     last probe's contacts, as sensed and as they truly are, with mu the
     object's friction coefficient (the pads' is 1, and Drake combines two
     coefficients as 2 a b / (a + b)), torques about the object's centroid
-    over its radius; and how far the sensed contacts lie from the true ones
+    over its length scale (a round shape's radius, else half its smallest
+    bounding-box extent: `object_geometry`); and how far the sensed contacts lie from the true ones
     (largest position error, m, and normal error, degrees)."""
     keys = OUTCOME_KEYS[7:]
     if snapshot is None or len(snapshot.positions) == 0:
-        return {key: math.nan for key in keys}
-    c = scenario.cylinder
+        return dict.fromkeys(keys, math.nan)
+    c = scenario.object
+    geometry = object_geometry(c)
     mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
-    center, length = np.asarray(c.position, dtype=float), c.radius
+    center = object_pose(c).multiply(geometry.centroid)
+    length = geometry.length_scale
     options = dict(mu=mu, center=center, length=length, linf_tolerance=LINF_TOLERANCE)
     sensed = grasp_quality.quality_from_contacts(snapshot.positions, snapshot.normals,
                                                  **options)

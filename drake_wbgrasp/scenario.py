@@ -18,6 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed
 from pydrake.multibody.plant import MultibodyPlantConfig
 
+from drake_wbgrasp import objects, tagged_yaml
 from drake_wbgrasp.controller_config import ControllerConfig
 from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiment_names import EXPERIMENTS, SWITCHING_EXPERIMENT
@@ -38,49 +39,28 @@ def _default_plant_config() -> MultibodyPlantConfig:
 
 
 @dataclass(kw_only=True)
-class CylinderConfig:
-    """The object: a rigid hydroelastic cylinder welded to the world.
-
-    Attributes:
-        radius: cylinder radius, m (the paper's is 0.04).
-        length: cylinder length along its axis, m.
-        position: centre of the cylinder in the world frame, m [x, y, z].
-        rpy_deg: roll, pitch, yaw of the cylinder frame in the world, degrees;
-            the cylinder's axis is its frame's z.
-        mesh_resolution_hint: hydroelastic mesh resolution of the rigid
-            cylinder, m (docs/method.md: 10 mm is cheap and accurate).
-        mu: Coulomb friction coefficient of the cylinder surface (static and
-            dynamic).
-    """
-
-    radius: float = 0.04
-    length: float = 0.30
-    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 90.0, 0.0])
-    mesh_resolution_hint: float = 0.01
-    mu: float = 1.0
-
-
-@dataclass(kw_only=True)
 class RobotStartConfig:
     """The random initial condition of a trial (paper section 5: "the hand in a
-    random orientation above" the cylinder).
+    random orientation above" the object).
 
-    The palm's groove point (between the two palm pads) is placed above the
-    cylinder's top, palm facing down; then these random terms are drawn from
-    the trial's own generator (scenario seed, trial index), uniformly.
+    The palm's seat point (where the two palm pads would meet the object,
+    `trial.palm_seat_point`) is placed above the object's top, palm facing
+    down (`trial.start_palm_pose`, docs/objects.md); then these random terms
+    are drawn from the trial's own generator (scenario seed, trial index),
+    uniformly.
 
     Attributes:
         yaw_deg_range: range of the hand's yaw about the vertical, degrees,
-            measured from "fingers across the cylinder's axis"; [-90, 90)
-            covers every relative orientation, the cylinder being symmetric.
+            measured from "fingers across the object's axis" (its frame's
+            z); [-90, 90) covers every relative orientation of a cylinder,
+            it being symmetric.
         tilt_deg_max: largest tilt of the palm about each horizontal axis,
             degrees.
         offset_along_axis_max: largest offset of the palm along the
-            cylinder's axis, m.
+            object's axis, m.
         offset_across_axis_max: largest horizontal offset across the axis, m.
-        clearance: height of the palm's groove point above the cylinder's top
-            surface at the start, m (a start whose tilt or offset still puts
+        clearance: height of the palm's seat point above the object's top
+            at the start, m (a start whose tilt or offset still puts
             robot geometry inside the object is raised along the palm's
             normal until clear: `trial.START_MARGIN`; trials.csv records it
             as start_raise_m).
@@ -165,7 +145,10 @@ class Scenario:
         plant_config: Drake's MultibodyPlantConfig (time step, SAP, contact
             model).
         model_url: the hand-arm model, a package:// URL or a file path.
-        cylinder: the object.
+        object: the object, one shape of `objects` by its YAML tag:
+            !Cylinder (the paper's 4 cm cylinder, the default), !Box,
+            !Sphere, !Capsule or !Mesh (docs/objects.md). The old key
+            `cylinder:` is read as `object: !Cylinder`.
         robot_start: the random initial condition.
         controller: the grasp controller's parameters.
         opposition_spaces: the opposition spaces the sequencer may activate,
@@ -173,9 +156,9 @@ class Scenario:
             thumb-fingers by default).
         experiment: trials, probes and the switch probe.
         max_penetration: a trial whose penetration exceeds this fails, m
-            (the logger's watch: how deep the robot's geometry reaches into
-            the object, exactly for its boxes against the cylinder, see
-            `logger.box_in_cylinder_depth`).
+            (the logger's watch: how deep the robot's boxes reach into the
+            object, exactly for every primitive and sampled on a mesh's own
+            triangles: `object_geometry`, docs/objects.md).
         metric_regions: the tactile regions whose contacts make the
             "all contacts" net force and moment the paper plots: by default
             the contacts of the paper's Fig. 2 (the two palm pads, the thumb
@@ -187,7 +170,7 @@ class Scenario:
     seed: int = 0
     plant_config: MultibodyPlantConfig = field(default_factory=_default_plant_config)
     model_url: str = "package://drake_wbgrasp/sdf/hand_arm.sdf"
-    cylinder: CylinderConfig = field(default_factory=CylinderConfig)
+    object: objects.ObjectConfig = field(default_factory=objects.Cylinder)
     robot_start: RobotStartConfig = field(default_factory=RobotStartConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     opposition_spaces: list[OppositionSpace] = field(
@@ -198,6 +181,15 @@ class Scenario:
         "palm_thumb_base", "palm_finger_base", "thumb_distal", "index_distal",
         "middle_distal", "ring_distal", "little_distal"])
     hold_test: HoldTestConfig = field(default_factory=HoldTestConfig)
+
+    @property
+    def cylinder(self) -> objects.Cylinder:
+        """The object, when it is a cylinder (its name before objects had
+        shapes); AttributeError for another shape."""
+        if not isinstance(self.object, objects.Cylinder):
+            raise AttributeError(f"the object is a {objects.shape_name(self.object)}, "
+                                 "not a cylinder: use Scenario.object")
+        return self.object
 
 
 def _check_positive(path: str, value) -> None:
@@ -244,13 +236,7 @@ def validate_scenario(scenario: Scenario, *,
         InputError: a one-line ValueError naming the field, the value and
             what is allowed.
     """
-    c = scenario.cylinder
-    for name in ("radius", "length", "mesh_resolution_hint"):
-        _check_positive(f"cylinder.{name}", getattr(c, name))
-    if len(c.position) != 3:
-        raise InputError("cylinder.position", repr(c.position), "must be 3 numbers [x, y, z]")
-    if len(c.rpy_deg) != 3:
-        raise InputError("cylinder.rpy_deg", repr(c.rpy_deg), "must be 3 numbers [r, p, y]")
+    objects.validate_object(scenario.object)
     _check_positive("plant_config.time_step", scenario.plant_config.time_step)
     controller = scenario.controller
     for f in dataclasses.fields(ControllerConfig):
@@ -331,6 +317,32 @@ def _sets_switch_probe(layer: YamlLayer) -> bool:
     return isinstance(experiment, dict) and "switch_probe" in experiment
 
 
+def object_layer(layer: YamlLayer, scenario: Scenario) -> YamlLayer:
+    """The layer as the schema reads it: its old `cylinder:` key becomes
+    `object: !Cylinder`, and an untagged `object:` mapping takes the tag of
+    the shape the layers before it chose (`object: {radius: 0.05}` sets the
+    current shape's radius; a tag picks a shape, with its defaults unless
+    it is the current one).
+
+    Raises:
+        InputError: the layer gives both `cylinder:` and `object:`.
+    """
+    tree = layer.tree()
+    if not isinstance(tree, dict) or not ({"cylinder", "object"} & set(tree)):
+        return layer
+    if "cylinder" in tree:
+        if "object" in tree:
+            raise InputError(layer.label, "cylinder", "give the object once, as `object:` "
+                             "(`cylinder:` is its old name)")
+        old = tree.pop("cylinder")
+        tree["object"] = {**old, tagged_yaml.TAG_KEY: "!Cylinder"} if isinstance(
+            old, dict) else old
+    shape = tree["object"]
+    if isinstance(shape, dict) and tagged_yaml.TAG_KEY not in shape:
+        tree["object"] = {**shape, tagged_yaml.TAG_KEY: objects.shape_tag(scenario.object)}
+    return dataclasses.replace(layer, text=tagged_yaml.dump(tree), filename=None)
+
+
 def scenario_from_layers(layers: Sequence[YamlLayer], *,
                          scenario: Scenario | None = None) -> Scenario:
     """Applies the layers, in order, over `scenario` (default: the defaults).
@@ -344,7 +356,8 @@ def scenario_from_layers(layers: Sequence[YamlLayer], *,
     Raises:
         InputError: a layer that does not load, naming it and the field.
     """
-    result = load_layers(Scenario, scenario if scenario is not None else Scenario(), layers)
+    result = load_layers(Scenario, scenario if scenario is not None else Scenario(), layers,
+                         prepare=object_layer)
     if scenario is None and not any(_sets_switch_probe(layer) for layer in layers):
         probes = result.experiment.probes
         if _is_whole(probes) and probes >= 1:

@@ -1,9 +1,10 @@
-"""The simulated scene: the hand-arm and the cylinder in one MultibodyPlant.
+"""The simulated scene: the hand-arm and the object in one MultibodyPlant.
 
 `add_scene` adds plant and scene graph to a DiagramBuilder: the hand-arm from
-its SDF (via `package://drake_wbgrasp/...`), a rigid hydroelastic cylinder
-welded in place, hand-hand collisions filtered, the robot's gravity off (as if
-gravity-compensated: the paper's simulation was kinematic).
+its SDF (via `package://drake_wbgrasp/...`), the scenario's object (a
+cylinder, box, sphere, capsule or mesh: `objects`) rigid hydroelastic and
+welded in place, hand-hand collisions filtered, the robot's gravity off (as
+if gravity-compensated: the paper's simulation was kinematic).
 """
 
 from __future__ import annotations
@@ -11,26 +12,26 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 from pydrake.geometry import (
     AddContactMaterial,
     AddRigidHydroelasticProperties,
     CollisionFilterDeclaration,
-    Cylinder,
     GeometrySet,
     ProximityProperties,
 )
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     CoulombFriction,
     MultibodyPlant,
 )
-from pydrake.multibody.tree import ModelInstanceIndex, SpatialInertia, UnitInertia
+from pydrake.multibody.tree import CalcSpatialInertia, ModelInstanceIndex, SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_wbgrasp.scenario import CylinderConfig, Scenario
+from drake_wbgrasp import objects
+from drake_wbgrasp.object_geometry import object_geometry, object_pose
+from drake_wbgrasp.scenario import Scenario
 
 #: The hand-arm model's tactile regions: collision geometry names, each on
 #: its own body (see models/sdf/README.md).
@@ -62,16 +63,6 @@ ARM_JOINTS: tuple[str, ...] = (
 )
 
 
-#: The signs of a box's 8 vertices about its centre (x slowest, z fastest).
-BOX_VERTEX_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
-                            dtype=float)
-
-
-def box_vertices(half_extents) -> np.ndarray:
-    """(8, 3) the vertices of a box with these half extents, in its frame."""
-    return BOX_VERTEX_SIGNS * np.asarray(half_extents, dtype=float)
-
-
 def models_dir() -> Path:
     """The folder holding package.xml: installed package first, then source."""
     here = Path(__file__).resolve().parent
@@ -97,37 +88,50 @@ class Scene:
     plant: MultibodyPlant
     scene_graph: object
     robot: ModelInstanceIndex
-    cylinder_body_name: str
+    object_body_name: str
+    object_geometry: object  # the object's collision GeometryId
     region_geometry: dict[str, object]  # tactile region name -> GeometryId
     region_body: dict[str, str]  # tactile region name -> body name
     robot_geometries: list  # every collision geometry of the robot
     model_path: str  # the robot model's file, resolved by the parser's package map
 
+    @property
+    def cylinder_body_name(self) -> str:
+        """The object's body name (its name before objects had shapes)."""
+        return self.object_body_name
 
-def _add_cylinder(plant: MultibodyPlant, config: CylinderConfig,
-                  floating_mass: float | None = None) -> str:
+
+#: The object's colour, rgba.
+OBJECT_RGBA = [0.9, 0.4, 0.2, 1.0]
+
+
+def _add_object(plant: MultibodyPlant, config, floating_mass: float | None = None
+                ) -> tuple[str, object]:
+    """Adds the object (a body named after its shape) welded to the world
+    or, with `floating_mass`, free with that mass (kg) at the same default
+    pose, its gravity off (the hold test applies its weight). Returns its
+    body's name and its collision GeometryId."""
+    name = objects.shape_name(config)
     instance = plant.AddModelInstance("object")
-    # Welded: the paper's object does not move, so its inertia plays no role.
-    # Floating (the hold test): a solid cylinder of the given mass, kg, at
-    # the same default pose, its gravity off (the test applies its weight).
-    body = plant.AddRigidBody(
-        "cylinder", instance,
-        SpatialInertia(1.0 if floating_mass is None else floating_mass, np.zeros(3),
-                       UnitInertia.SolidCylinder(config.radius, config.length, [0, 0, 1])))
-    X_WC = RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), config.position)
+    shape = object_geometry(config).drake_shape()
+    # Welded: the paper's object does not move, so its inertia plays no
+    # role. Floating: a solid of uniform density, of the given mass.
+    mass = 1.0 if floating_mass is None else floating_mass
+    solid = CalcSpatialInertia(shape, 1.0)
+    body = plant.AddRigidBody(name, instance, SpatialInertia(
+        mass, solid.get_com(), solid.get_unit_inertia()))
+    X_WO = object_pose(config)
     if floating_mass is None:
-        plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WC)
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WO)
     else:
-        plant.SetDefaultFloatingBaseBodyPose(body, X_WC)
+        plant.SetDefaultFloatingBaseBodyPose(body, X_WO)
         plant.set_gravity_enabled(instance, False)
-    shape = Cylinder(config.radius, config.length)
     props = ProximityProperties()
     AddRigidHydroelasticProperties(config.mesh_resolution_hint, props)
     AddContactMaterial(friction=CoulombFriction(config.mu, config.mu), properties=props)
-    plant.RegisterCollisionGeometry(body, RigidTransform(), shape, "cylinder", props)
-    plant.RegisterVisualGeometry(body, RigidTransform(), shape, "cylinder_visual",
-                                 [0.9, 0.4, 0.2, 1.0])
-    return body.name()
+    geometry = plant.RegisterCollisionGeometry(body, RigidTransform(), shape, name, props)
+    plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{name}_visual", OBJECT_RGBA)
+    return body.name(), geometry
 
 
 def add_scene(builder: DiagramBuilder, scenario: Scenario, *,
@@ -137,7 +141,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario, *,
     Args:
         builder: where to add them.
         scenario: the run's scenario.
-        floating_object: if True the cylinder is a free body of mass
+        floating_object: if True the object is a free body of mass
             `scenario.hold_test.mass_kg` with its gravity off, at the same
             default pose, instead of welded to the world (the hold test).
 
@@ -156,8 +160,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario, *,
     except (RuntimeError, ValueError) as error:
         first = str(error).strip().splitlines()[0]
         raise ValueError(f"model_url: {scenario.model_url!r}: {first}") from None
-    cylinder = _add_cylinder(plant, scenario.cylinder,
-                             scenario.hold_test.mass_kg if floating_object else None)
+    object_body, object_id = _add_object(
+        plant, scenario.object, scenario.hold_test.mass_kg if floating_object else None)
     plant.set_gravity_enabled(robot, False)
     plant.Finalize()
 
@@ -184,7 +188,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario, *,
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
     return Scene(plant=plant, scene_graph=scene_graph, robot=robot,
-                 cylinder_body_name=cylinder, region_geometry=region_geometry,
+                 object_body_name=object_body, object_geometry=object_id,
+                 region_geometry=region_geometry,
                  region_body=region_body, robot_geometries=robot_geometry_list,
                  model_path=model_path)
 

@@ -13,12 +13,13 @@ import time
 import traceback
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator, SimulatorStatus
 
 from drake_wbgrasp import outcome
 from drake_wbgrasp.diagram import EXPERIMENTS, GraspDiagram, build_grasp_diagram
 from drake_wbgrasp.kinematics import solve_frame_pose
+from drake_wbgrasp.object_geometry import object_geometry, object_pose
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import PALM_BODY
 
@@ -41,7 +42,9 @@ JOINT_LIMIT_TOLERANCE = 0.02
 # offset can put a palm pad's edge below the cylinder's top even with the
 # groove 1.5 cm above it: 4 of the 80 starts of seeds 0 and 1, up to 4 mm)
 # is raised along the palm's normal by the depth plus this margin, m, until
-# nothing intersects; at most START_RAISES times.
+# nothing intersects; at most START_RAISES times. The depth is the scene
+# graph's point pair's (for a mesh, its convex hull's: the start clears the
+# hull).
 START_MARGIN = 0.005
 START_RAISES = 5
 # The simulation is advanced in chunks of this much sim time, s, with the
@@ -94,27 +97,38 @@ def sample_initial_condition(scenario: Scenario, trial: int) -> dict:
     }
 
 
-def start_palm_pose(scenario: Scenario, initial: dict, p_PS: np.ndarray,
-                    R_PG: RotationMatrix | None = None) -> RigidTransform:
-    """The palm pose X_WP of a start: the palm's seat point S above the
-    cylinder's top, the palm's grasp frame G (its z the direction the palm
-    faces an object, its y across the palm; R_PG, identity: the palm frame)
-    facing down with its x across the cylinder's axis, turned by the sampled
-    yaw and tilts.
-
-    Uses the true cylinder pose: this sets up the trial, it is not the
-    controller's knowledge.
-    """
-    c = scenario.cylinder
-    X_WC = RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
-    axis = X_WC.rotation().col(2)
+def start_directions(X_WO: RigidTransform) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(top, across, along), world unit vectors of a start: `top` is the
+    world's up made perpendicular to the object's axis (O's z; straight up
+    when the axis is horizontal, as by default), `along` the axis and
+    `across` = along x top. A vertical axis: top is up, along O's y."""
+    axis = X_WO.rotation().col(2)
     up = np.array([0.0, 0.0, 1.0])
     top = up - (up @ axis) * axis
     if np.linalg.norm(top) < 1e-6:
-        raise ValueError("cylinder.rpy_deg: the cylinder's axis is vertical: the hand "
-                         "starts above its side, so the axis must not be vertical")
+        # The axis is vertical: the palm comes down on the object's end.
+        along = np.array(X_WO.rotation().col(1))
+        along = along - (along @ up) * up
+        along /= np.linalg.norm(along)
+        return up, np.cross(along, up), along
     top /= np.linalg.norm(top)
-    across = np.cross(axis, top)
+    return top, np.cross(axis, top), axis
+
+
+def start_palm_pose(scenario: Scenario, initial: dict, p_PS: np.ndarray,
+                    R_PG: RotationMatrix | None = None) -> RigidTransform:
+    """The palm pose X_WP of a start: the palm's seat point S above the
+    object's top (`start_directions`; how far the object reaches that way:
+    `object_geometry.top_height`, plus the clearance), the palm's grasp
+    frame G (its z the direction the palm faces an object, its y across the
+    palm; R_PG, identity: the palm frame) facing down with its x across the
+    object's axis, turned by the sampled yaw and tilts.
+
+    Uses the true object's pose and shape: this sets up the trial, it is not
+    the controller's knowledge.
+    """
+    X_WO = object_pose(scenario.object)
+    top, across, along = start_directions(X_WO)
     z_G = -top
     x_G = across
     R_nominal = RotationMatrix(np.column_stack([x_G, np.cross(z_G, x_G), z_G]))
@@ -123,16 +137,30 @@ def start_palm_pose(scenario: Scenario, initial: dict, p_PS: np.ndarray,
             .multiply(RotationMatrix.MakeXRotation(math.radians(initial["tilt_x_deg"])))
             .multiply(RotationMatrix.MakeYRotation(math.radians(initial["tilt_y_deg"]))))
     R_WP = R_WG.multiply(R_PG.inverse()) if R_PG is not None else R_WG
-    p_WS = (X_WC.translation() + (c.radius + scenario.robot_start.clearance) * top
-            + initial["offset_along_m"] * axis + initial["offset_across_m"] * across)
+    height = object_geometry(scenario.object).top_height(
+        X_WO.rotation().inverse().multiply(top))
+    p_WS = (X_WO.translation() + (height + scenario.robot_start.clearance) * top
+            + initial["offset_along_m"] * along + initial["offset_across_m"] * across)
     return RigidTransform(R_WP, p_WS - R_WP.multiply(p_PS))
+
+
+def start_seat_radius(scenario: Scenario) -> float:
+    """The radius `palm_seat_point` seats the palm for: the object's radius
+    of curvature under the palm where it has one (cylinder, capsule,
+    sphere), for a box or a mesh half its bounding width across the palm at
+    the nominal start (`object_geometry`)."""
+    X_WO = object_pose(scenario.object)
+    _, across, _ = start_directions(X_WO)
+    return object_geometry(scenario.object).seat_radius(
+        X_WO.rotation().inverse().multiply(across))
 
 
 def palm_seat_point(pad_faces: np.ndarray, radius: float, X_PG: RigidTransform | None = None,
                     samples: int = 12) -> np.ndarray:
     """Where on the palm a cylinder of `radius` lying across it (its axis
     along the grasp frame's y) touches both palm pads at once when lowered
-    along the grasp frame's z, P frame, m [ours].
+    along the grasp frame's z, P frame, m [ours]. For another object,
+    `start_seat_radius` says which radius stands for it.
 
     The trial's set-up places this point above the object's top: lowered
     along the palm's normal, an object there meets the two palmar contacts
@@ -231,7 +259,8 @@ class TrialRunner:
         positions in `context` at the start."""
         plant, kin = grasp.scene.plant, grasp.kinematics
         X_PG = RigidTransform(grasp.hand.palm_grasp_pose)
-        p_PS = palm_seat_point(grasp.hand.palm_pad_faces, self.scenario.cylinder.radius, X_PG)
+        p_PS = palm_seat_point(grasp.hand.palm_pad_faces, start_seat_radius(self.scenario),
+                               X_PG)
         X_WP = start_palm_pose(self.scenario, initial, p_PS, X_PG.rotation())
         seed = grasp.preshape.copy()
         for name, value in _IK_SEED.items():

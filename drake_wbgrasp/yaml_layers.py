@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import dataclasses
 import re
+import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from drake_wbgrasp import tagged_yaml
 from drake_wbgrasp.errors import InputError, one_line, short
 
 
@@ -49,12 +51,13 @@ class YamlLayer:
     typed: str | None = None
 
     def tree(self):
-        """The layer parsed as plain YAML; None if it cannot be read."""
+        """The layer parsed as plain YAML (a tagged mapping as a dict with
+        `_tag`, as pydrake reads it); None if it cannot be read."""
         try:
             if self.filename is not None:
                 with open(self.filename, encoding="utf-8") as stream:
-                    return yaml.safe_load(stream)
-            return yaml.safe_load(self.text or "")
+                    return tagged_yaml.load(stream)
+            return tagged_yaml.load(self.text or "")
         except (OSError, UnicodeDecodeError, yaml.YAMLError):
             return None
 
@@ -83,8 +86,16 @@ def option_layer(option: str, field: str, typed: str) -> YamlLayer:
                      typed=typed)
 
 
-def load_layers(schema, defaults, layers: Sequence[YamlLayer]):
+def load_layers(schema, defaults, layers: Sequence[YamlLayer],
+                prepare: Callable | None = None):
     """Applies each layer over `defaults` in order (yaml_load_typed).
+
+    Args:
+        schema: the dataclass type.
+        defaults: what the first layer is applied over.
+        layers: the layers, in order.
+        prepare: if given, `prepare(layer, result so far)` is the layer
+            loaded (a rewrite such as `scenario.object_layer`).
 
     Returns:
         The loaded object (not validated beyond the schema's types).
@@ -97,6 +108,8 @@ def load_layers(schema, defaults, layers: Sequence[YamlLayer]):
     for layer in layers:
         if layer.filename is None and not (layer.text or "").strip():
             continue
+        if prepare is not None:
+            layer = prepare(layer, result)
         try:
             result = yaml_load_typed(schema=schema, filename=layer.filename,
                                      data=layer.text, defaults=result)
@@ -162,6 +175,9 @@ def describe_type(schema) -> str:
     if origin in (list, tuple):
         arguments = typing.get_args(schema)
         return f"a list, each {describe_type(arguments[0])}" if arguments else "a list"
+    if _is_union(schema):
+        return "a mapping tagged with its type, one of " + ", ".join(
+            "!" + getattr(t, "__name__", str(t)) for t in typing.get_args(schema))
     words = {bool: "true or false", int: "a whole number", float: "a number",
              str: "a string"}
     if schema in words:
@@ -172,9 +188,23 @@ def describe_type(schema) -> str:
     return getattr(schema, "__name__", str(schema))
 
 
+def _is_union(schema) -> bool:
+    return typing.get_origin(schema) in (typing.Union, types.UnionType)
+
+
+def _union_member(schema, node):
+    """The type of a union a (tagged) mapping loads as: its tag's, or the
+    first; None for a tag the union lacks."""
+    members = typing.get_args(schema)
+    tag = node.get(tagged_yaml.TAG_KEY) if isinstance(node, dict) else None
+    if tag is None:
+        return members[0]
+    return next((t for t in members if "!" + getattr(t, "__name__", "") == tag), None)
+
+
 def _loads_alone(schema, key, value) -> bool:
     try:
-        yaml_load_typed(schema=schema, data=yaml.safe_dump({key: value}), defaults=schema())
+        yaml_load_typed(schema=schema, data=tagged_yaml.dump({key: value}), defaults=schema())
     except Exception:  # pydrake raises RuntimeError, ValueError or TypeError.
         return False
     return True
@@ -200,12 +230,22 @@ def find_bad_field(schema, node, path: str = ""):
         return path, node, describe_type(schema)
     for key, value in node.items():
         here = f"{path}.{key}" if path else str(key)
+        if key == tagged_yaml.TAG_KEY and path:
+            continue  # a union member's tag, checked where the union is
         if key not in fields:
             where = f"a key of {path}" if path else "a scenario key"
             return here, UNKNOWN_KEY, f"not {where}; allowed: {', '.join(fields)}"
         if _loads_alone(schema, key, value):
             continue
         field_type = fields[key]
+        if _is_union(field_type):
+            member = _union_member(field_type, value)
+            if member is None:
+                return here, value.get(tagged_yaml.TAG_KEY), describe_type(field_type)
+            if isinstance(value, dict) and schema_fields(member) is not None:
+                return (find_bad_field(member, value, here)
+                        or (here, value, describe_type(member)))
+            return here, value, describe_type(field_type)
         if schema_fields(field_type) is not None:
             return (find_bad_field(field_type, value, here)
                     or (here, value, describe_type(field_type)))
@@ -222,6 +262,4 @@ def find_bad_field(schema, node, path: str = ""):
 
 def yaml_value(value) -> str:
     """A parsed YAML value as it would be written, on one short line."""
-    text = yaml.safe_dump(value, default_flow_style=True, width=10**6).strip()
-    text = text[:-3].strip() if text.endswith("...") else text
-    return short(text)
+    return short(tagged_yaml.one_line(value))

@@ -51,12 +51,12 @@ def write_scene_html(path: pathlib.Path, *, experiment: str, trial: int, probes:
     # shows the contacts and normals under the fingers.
     meshcat.SetProperty("/Grid", "visible", False)
     meshcat.SetProperty("/Axes", "visible", False)
-    visualization.set_cylinder_opacity(meshcat, scenario, 0.3)
+    visualization.set_object_opacity(meshcat, scenario, 0.3)
     # Look at the sensed contacts' centroid, obliquely along the cylinder's
     # axis from the side the fingers wrap to.
     snapshot = visualization.last_probe(runner.diagram(experiment), runner.final_context())
     target = snapshot.positions.mean(axis=0)
-    X_WC = visualization.cylinder_pose(scenario)
+    X_WC = visualization.object_pose(scenario)
     axis = np.array(X_WC.rotation().col(2))
     up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
     up /= np.linalg.norm(up)

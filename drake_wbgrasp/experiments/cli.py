@@ -4,7 +4,7 @@ experiments.
 `main` only turns the command line into a run: the scenario is built in
 layers as Drake's hardware_sim builds its own (the defaults, `--scenario-name
 NAME` from the shipped drake_wbgrasp/scenarios.yaml, `--scenario FILE`,
-`--scenario-text YAML`, then each shortcut such as `--trials 2` as the YAML
+`--object SHAPE`, `--scenario-text YAML`, then each shortcut such as `--trials 2` as the YAML
 fragment `experiment: {trials: 2}`), and `runner.run` checks it once and runs
 it (see drake_wbgrasp.experiments.runner for what is written, when, and how a
 run is resumed).
@@ -46,7 +46,8 @@ SHORTCUTS = (
     ("--switch-probe", "K", "experiment.switch_probe",
      "last palmar probe of proximal-distal, 1..probes (default: half the probes)"),
     ("--seed", "S", "seed", "random seed (>= 0)"),
-    ("--radius", "METRES", "cylinder.radius", "cylinder radius, m"),
+    ("--radius", "METRES", "object.radius",
+     "the object's radius, m (a cylinder, sphere or capsule; a box or mesh has none)"),
 )
 
 
@@ -86,7 +87,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Runs the experiments of Platt, Fagg & Grupen (ICRA 2003) §5 "
         "and writes probes.csv, trials.csv, scenario.yaml, figures, summary.json "
         "and report.md. The scenario is built in layers: the defaults, then "
-        "--scenario-name, --scenario FILE, --scenario-text, then the shortcut options. "
+        "--scenario-name, --scenario FILE, --object, --scenario-text, then the shortcuts. "
         "Exit status: 0 all trials ok, 1 some failed, 2 bad input, 130/143 "
         "interrupted (finish with --resume).",
     )
@@ -130,8 +131,34 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
                         help="a named scenario of drake_wbgrasp/scenarios.yaml (paper, "
                         "smoke, ...)")
     parser.add_argument("--scenario", metavar="FILE", help="scenario YAML file")
+    parser.add_argument("--object", metavar="SHAPE",
+                        help="the object's shape with its defaults, applied over --scenario "
+                        "and under --scenario-text: " + ", ".join(_shape_names())
+                        + " (docs/objects.md)")
     parser.add_argument("--scenario-text", metavar="YAML",
-                        help="scenario YAML applied over --scenario")
+                        help="scenario YAML applied over --scenario and --object")
+
+
+def _shape_names() -> list[str]:
+    from drake_wbgrasp.objects import SHAPES
+
+    return list(SHAPES)
+
+
+def object_option_layer(shape: str):
+    """`--object SHAPE` as a layer: `object: !Shape {}` (the shape's
+    defaults, or the current object's fields if it has that shape).
+
+    Raises:
+        InputError: an unknown shape.
+    """
+    from drake_wbgrasp.objects import SHAPES, shape_tag
+    from drake_wbgrasp.yaml_layers import YamlLayer
+
+    if shape not in SHAPES:
+        raise InputError("--object", shape, f"one of {', '.join(SHAPES)}")
+    return YamlLayer(label="--object", option="--object", typed=shape,
+                     text=f"object: {shape_tag(SHAPES[shape])} {{}}\n")
 
 
 def scenario_layers(args: argparse.Namespace) -> list:
@@ -148,6 +175,8 @@ def scenario_layers(args: argparse.Namespace) -> list:
             raise InputError("--scenario", args.scenario, "an existing scenario YAML file")
         layers.append(YamlLayer(label=args.scenario, option="--scenario",
                                 filename=args.scenario))
+    if getattr(args, "object", None) is not None:
+        layers.append(object_option_layer(args.object))
     if args.scenario_text is not None:
         layers.append(YamlLayer(label="--scenario-text", option="--scenario-text",
                                 text=args.scenario_text))

@@ -51,10 +51,10 @@ def save_figure(figure, path: Path) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
-def _trials_note(n_ok: int, n_failed: int, radius_m: float | None) -> str:
+def _trials_note(n_ok: int, n_failed: int, object_description: str | None) -> str:
     note = f"{n_ok} trials"
-    if radius_m is not None:
-        note += f", cylinder radius {100 * radius_m:.3g} cm"
+    if object_description:
+        note += f", {object_description}"
     if n_failed:
         note += f"; {n_failed} failed trial{'s' if n_failed > 1 else ''} left out"
     return note
@@ -62,7 +62,7 @@ def _trials_note(n_ok: int, n_failed: int, radius_m: float | None) -> str:
 
 def _paper_figure(path: Path, trajectory: Trajectories, field: str, title: str, *,
                   probes: int, switch_probe: int, n_failed: int,
-                  radius_m: float | None) -> None:
+                  object_description: str | None) -> None:
     """One of the paper's figures: every trial thin and grey, the mean bold."""
     values = getattr(trajectory, field)
     probe_numbers = np.arange(1, probes + 1)
@@ -84,8 +84,8 @@ def _paper_figure(path: Path, trajectory: Trajectories, field: str, title: str, 
     axes.set_ylabel(_AXIS_LABELS[field])
     axes.set_xlim(1, max(probes, 2))
     axes.set_ylim(bottom=0.0)
-    axes.set_title(f"{title}\n" + _trials_note(len(trajectory.trials), n_failed, radius_m),
-                   fontsize=10)
+    note = _trials_note(len(trajectory.trials), n_failed, object_description)
+    axes.set_title(f"{title}\n{note}", fontsize=10)
     if axes.get_legend_handles_labels()[0]:
         axes.legend(fontsize=8)
     save_figure(figure, path)
@@ -127,7 +127,7 @@ def write_figures(
     probes: int,
     switch_probe: int,
     failed: Mapping[str, int] | None = None,
-    radius_m: float | None = None,
+    object_description: str | None = None,
 ) -> list[str]:
     """Draws the paper's Figures 3a, 3b, 4a, 4b and a comparison of the three.
 
@@ -141,7 +141,8 @@ def write_figures(
         probes: probes per trial.
         switch_probe: the last palmar probe of proximal-distal.
         failed: failed trials per experiment, shown in the titles.
-        radius_m: the cylinder's radius, shown in the titles.
+        object_description: the object in a few words (`objects.describe`),
+            shown in the titles.
 
     Returns:
         The file names written, in order.
@@ -156,7 +157,7 @@ def write_figures(
             continue
         _paper_figure(out_dir / file_name, data[experiment], field, title, probes=probes,
                       switch_probe=switch_probe, n_failed=failed.get(experiment, 0),
-                      radius_m=radius_m)
+                      object_description=object_description)
         written.append(file_name)
     ran = [name for name in EXPERIMENTS if name in experiments]
     if ran:

@@ -173,7 +173,7 @@ def hold_lines(summary: Mapping) -> list[str]:
     lines = ["", "## Does the grasp hold?", "",
              "The final grasp's quality from its contacts (drake_wbgrasp.grasp_quality: "
              "force closure with Coulomb friction, 8-edge cones, the Ferrari-Canny "
-             "epsilon, torques about the object's centroid over its radius), as sensed "
+             "epsilon, torques about the object's centroid over its length scale), as sensed "
              "and on the true contacts (the object's surface nearest each sensed "
              "contact).", "",
              "| experiment | trials | force closure (sensed / true) | eps L1 median "

@@ -100,7 +100,7 @@ def build_summary(
         physics_keys: the physics columns of trials.csv.
         experiments: the experiments that ran.
         scenario: the run's headline settings: seed, trials, probes,
-            switch_probe, cylinder_radius_m.
+            switch_probe, object (its description, `objects.describe`).
         figures: figure file names written.
         wall_s: the run's wall-clock time, s.
         physics_limits: words on the bound each physics check enforces, by key
@@ -199,8 +199,7 @@ def _heading_lines(summary: Mapping) -> list[str]:
         f"- {scenario.get('trials')} trials x {scenario.get('probes')} probes per "
         f"experiment; proximal-distal switches after probe "
         f"{scenario.get('switch_probe')}",
-        f"- seed {scenario.get('seed')}; cylinder radius "
-        f"{format_number(scenario.get('cylinder_radius_m'))} m",
+        f"- seed {scenario.get('seed')}; object: {scenario.get('object')}",
         f"- trials: {summary['trials_total']}, failed: {summary['trials_failed']}",
     ]
     if summary.get("wall_s") is not None:

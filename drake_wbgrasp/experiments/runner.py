@@ -38,8 +38,8 @@ from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, executors, records
 from drake_wbgrasp.experiments.claims import compute_claims
 from drake_wbgrasp.experiments.figures import write_figures
-from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporaries
+from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.report import build_summary, write_report, write_summary
 from drake_wbgrasp.experiments.simulation import TrialRunners, physics_limits
 
@@ -338,6 +338,12 @@ def execute(plan: Plan, *, progress: bool, resume_hint: str | None) -> int:
 def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
     """Claims, figures, summary and report from the finished files; the exit
     status."""
+    from drake_wbgrasp.objects import describe, is_convex
+
+    headline = describe(plan.scenario.object)
+    if not is_convex(plan.scenario.object):
+        headline += " (non-convex: run with controller.assume_convex off)"
+
     out_dir = plan.out_dir
     probes = plan.scenario.experiment.probes
     switch_probe = plan.scenario.experiment.switch_probe
@@ -352,7 +358,7 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
                             switch_probe=max(1, min(switch_probe, probes)))
     figures = write_figures(rows, out_dir=out_dir, experiments=plan.experiments,
                             probes=probes, switch_probe=switch_probe, failed=failed,
-                            radius_m=plan.scenario.cylinder.radius)
+                            object_description=describe(plan.scenario.object))
     grasps = write_outcome_figure(trial_rows, out_dir=out_dir, experiments=plan.experiments)
     figures += [grasps] if grasps else []
     summary = build_summary(
@@ -360,7 +366,7 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
         physics_keys=writer.physics_keys, experiments=plan.experiments,
         scenario={"seed": plan.scenario.seed, "trials": plan.scenario.experiment.trials,
                   "probes": probes, "switch_probe": switch_probe,
-                  "cylinder_radius_m": plan.scenario.cylinder.radius},
+                  "object": headline},
         figures=figures, wall_s=time.monotonic() - start,
         physics_limits=physics_limits(plan.scenario))
     write_summary(out_dir / "summary.json", summary)

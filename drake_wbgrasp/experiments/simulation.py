@@ -63,8 +63,8 @@ class TrialRunners:
     def check(self, scenario, experiments: Sequence[str]):
         """Checks what only the simulation can: the opposition spaces and
         metric regions against the robot's tactile regions, each
-        experiment's schedule, the model (by building each experiment's
-        diagram once) and the start pose.
+        experiment's schedule, the model and the object (by building each
+        experiment's diagram once) and the starts (`check_starts`).
 
         Returns:
             The runner it built, with its diagrams (reused when the trials
@@ -93,6 +93,8 @@ class TrialRunners:
         runner = self(scenario_to_yaml(scenario))
         for experiment in experiments:
             _check_diagram(runner, experiment)
+        if experiments:
+            check_starts(runner, experiments[0], scenario.experiment.trials)
         return runner
 
 
@@ -106,16 +108,37 @@ def _model_error(model_url: str, error: BaseException) -> InputError:
 
 
 def _check_diagram(runner, experiment: str) -> None:
-    """Builds the experiment's diagram and poses trial 0's start (the start
-    pose's geometry: e.g. a vertical cylinder has no top)."""
-    from drake_wbgrasp.trial import sample_initial_condition, start_palm_pose
-
+    """Builds the experiment's diagram."""
     try:
-        grasp = runner.diagram(experiment)
-        start_palm_pose(runner.scenario, sample_initial_condition(runner.scenario, 0),
-                        grasp.hand.palm_pad_points.mean(axis=0))
+        runner.diagram(experiment)
     except Exception as error:
         raise prefixed_input_error(error, "scenario") from None
+
+
+def check_starts(runner, experiment: str, trials: int) -> None:
+    """Poses the trials' sampled starts (their inverse kinematics and the
+    raise that clears the object) until one succeeds.
+
+    Raises:
+        InputError: naming the object when no start succeeds (it intersects
+            the robot, or its top is out of reach, at every sampled start).
+    """
+    from drake_wbgrasp.objects import describe
+    from drake_wbgrasp.trial import sample_initial_condition
+
+    grasp = runner.diagram(experiment)
+    first = ""
+    for trial in range(trials):
+        context = grasp.diagram.CreateDefaultContext()
+        try:
+            runner.start_configuration(
+                grasp, sample_initial_condition(runner.scenario, trial), context)
+            return
+        except Exception as error:  # an unreachable or intersecting start
+            first = first or one_line(error)
+    raise InputError("object", describe(runner.scenario.object),
+                     f"an object the robot's start can clear: none of the {trials} sampled "
+                     f"starts succeeds (trial 0: {first})")
 
 
 def physics_limits(scenario) -> dict[str, str]:

@@ -1,7 +1,7 @@
 """Meshcat visualization of a grasp trial, and the helpers the notebooks use.
 
 `run_trial_with_meshcat` runs one trial with Drake's MeshcatVisualizer (the
-arm-hand, its tactile regions and the cylinder) and a `ContactVisualizer`
+arm-hand, its tactile regions and the object) and a `ContactVisualizer`
 that draws, live, what the controller senses: a sphere at each tactile
 region's contact position, an arrow along its sensed normal, and the net
 force and net moment of the paper's "all contacts" as arrows. With
@@ -15,8 +15,8 @@ ports; it only reads them, in publish events, and has no state or outputs.
 
 The rest is for the notebooks (`notebooks/`): reading the sensed contacts and
 the controller's last probe from a context, comparing sensed contacts with the
-true cylinder surface, taking one probe apart step by step
-(`explain_probe`), and drawing a probe in Meshcat. The true cylinder geometry
+true object's surface, taking one probe apart step by step
+(`explain_probe`), and drawing a probe in Meshcat. The true object's geometry
 is used only here, to judge the sensing; the controller never sees it.
 
 The modules: drawing (the contact drawing in Meshcat), live (a trial drawn
@@ -34,9 +34,9 @@ from drake_wbgrasp.visualization.drawing import (
 )
 from drake_wbgrasp.visualization.inspection import (
     SurfaceError,
-    cylinder_pose,
     fingers_across_axis_deg,
     last_probe,
+    object_pose,
     opposition_angle_deg,
     palm_pads_angle_deg,
     plot_probe_curves,
@@ -48,7 +48,6 @@ from drake_wbgrasp.visualization.inspection import (
 )
 from drake_wbgrasp.visualization.live import (
     CONTACT_PUBLISH_PERIOD,
-    CYLINDER_VISUAL_PATH,
     RECORDING_FPS,
     VisualizedTrialRunner,
     add_contact_visualizer,
@@ -56,19 +55,21 @@ from drake_wbgrasp.visualization.live import (
     html_commands,
     html_scene_paths,
     look_at_grasp,
+    object_visual_path,
     run_trial_with_meshcat,
-    set_cylinder_opacity,
+    set_object_opacity,
     write_static_html,
 )
 from drake_wbgrasp.visualization.probe_breakdown import ProbeBreakdown, explain_probe
 
 __all__ = [
-    "CONTACTS_PREFIX", "CONTACT_PUBLISH_PERIOD", "CYLINDER_VISUAL_PATH", "PROBE_PREFIX",
+    "CONTACTS_PREFIX", "CONTACT_PUBLISH_PERIOD", "PROBE_PREFIX",
     "RECORDING_FPS", "ContactStyle", "ContactVisualizer", "ProbeBreakdown", "SurfaceError",
     "VisualizedTrialRunner", "add_contact_visualizer", "build_visualized_diagram",
-    "cylinder_pose", "draw_probe", "explain_probe", "fingers_across_axis_deg",
-    "html_commands", "html_scene_paths", "last_probe", "look_at_grasp", "net_wrench",
+    "draw_probe", "explain_probe", "fingers_across_axis_deg",
+    "html_commands", "html_scene_paths", "last_probe", "look_at_grasp", "net_wrench", "object_pose",
+    "object_visual_path",
     "opposition_angle_deg", "palm_pads_angle_deg", "plot_probe_curves", "plot_sensed_vs_true",
     "probe_contacts", "run_trial_with_meshcat", "sensed_contacts",
-    "set_cylinder_opacity", "show_start", "surface_errors", "write_static_html",
+    "set_object_opacity", "show_start", "surface_errors", "write_static_html",
 ]

@@ -1,4 +1,4 @@
-"""Reading a grasp from a context, and judging it against the true cylinder,
+"""Reading a grasp from a context, and judging it against the true object,
 for the notebooks: the sensed contacts, the controller's last probe, a
 trial's start, contacts against the true surface (the true geometry is used
 only here, to judge the sensing; the controller never sees it), angles, and
@@ -10,9 +10,11 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform
 
+from drake_wbgrasp import object_geometry as geometry
 from drake_wbgrasp.diagram import GraspDiagram
+from drake_wbgrasp.outcome import true_contacts
 from drake_wbgrasp.probe import ProbeSnapshot
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.scene import PALM_BODY, PALM_PADS
@@ -56,23 +58,23 @@ def show_start(runner: TrialRunner, experiment: str, trial: int):
     return grasp, context
 
 
-def cylinder_pose(scenario: Scenario) -> RigidTransform:
-    """X_WC of the scenario's cylinder (its axis is C's z)."""
-    c = scenario.cylinder
-    return RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
+def object_pose(scenario: Scenario) -> RigidTransform:
+    """X_WO of the scenario's object (its axis is O's z)."""
+    return geometry.object_pose(scenario.object)
 
 
 @dataclasses.dataclass(frozen=True)
 class SurfaceError:
-    """How one sensed contact compares with the true cylinder surface.
+    """How one sensed contact compares with the true object's surface.
 
     Attributes:
         region: the tactile region.
         distance_m: the contact position's distance from the surface,
-            negative inside the cylinder, m.
+            negative inside the object, m.
         normal_error_deg: angle between the sensed normal and the true
             inward surface normal at the nearest surface point, degrees.
-        on_side: False when the contact is nearer an end cap than the side.
+        on_side: False when the contact is nearer a cylinder's end cap than
+            its side (True on any other shape).
     """
 
     region: str
@@ -83,33 +85,38 @@ class SurfaceError:
 
 def surface_errors(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, np.ndarray]]
                    ) -> list[SurfaceError]:
-    """Compares sensed contacts with the true cylinder side surface.
+    """Compares sensed contacts with the true object's surface (its nearest
+    point and inward normal, `object_geometry`).
 
-    Uses the true geometry (scenario.cylinder) to judge the sensing; the
+    Uses the true geometry (scenario.object) to judge the sensing; the
     controller never sees it.
     """
-    X_WC = cylinder_pose(scenario)
-    X_CW = X_WC.inverse()
-    R_WC = X_WC.rotation()
-    radius, half = scenario.cylinder.radius, scenario.cylinder.length / 2
+    X_WO = object_pose(scenario)
+    X_OW = X_WO.inverse()
+    R_WO = X_WO.rotation().matrix()
+    shape = geometry.object_geometry(scenario.object)
+    cylinder = isinstance(shape, geometry.CylinderGeometry)
     errors = []
     for region, (p_W, n_W) in sensed.items():
-        p_C = X_CW.multiply(p_W)
-        radial = np.array([p_C[0], p_C[1], 0.0])
-        r = float(np.linalg.norm(radial))
-        inward_W = R_WC.multiply(-radial / r) if r > 0 else np.zeros(3)
+        p_O = X_OW.multiply(np.asarray(p_W, dtype=float))
+        nearest, inward = (x[0] for x in shape.nearest_surface(p_O[None, :]))
+        inward_W = R_WO @ inward
         cosine = float(np.clip(inward_W @ n_W / max(np.linalg.norm(n_W), 1e-12), -1, 1))
-        errors.append(SurfaceError(
-            region=region, distance_m=r - radius,
-            normal_error_deg=math.degrees(math.acos(cosine)),
-            on_side=half - abs(p_C[2]) > abs(r - radius)))
+        distance = float(-(p_O - nearest) @ inward)
+        on_side = True
+        if cylinder:
+            r = float(np.hypot(p_O[0], p_O[1]))
+            on_side = scenario.object.length / 2 - abs(p_O[2]) > abs(r - scenario.object.radius)
+        errors.append(SurfaceError(region=region, distance_m=distance,
+                                   normal_error_deg=math.degrees(math.acos(cosine)),
+                                   on_side=on_side))
     return errors
 
 
 def cross_section_basis(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre, across, up): a view down the cylinder's axis with "up" the
+    """(centre, across, up): a view down the object's axis with "up" the
     world's up (without its part along the axis) and across = axis × up."""
-    X_WC = cylinder_pose(scenario)
+    X_WC = object_pose(scenario)
     axis = np.array(X_WC.rotation().col(2))
     up = np.array([0.0, 0.0, 1.0]) - axis[2] * axis
     if np.linalg.norm(up) < 1e-6:  # a vertical axis: any horizontal "up"
@@ -127,14 +134,16 @@ def probe_contacts(snapshot: ProbeSnapshot) -> dict[str, tuple[np.ndarray, np.nd
 def plot_sensed_vs_true(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, np.ndarray]],
                         axes=None, arrow_length: float = 0.015):
     """Plots sensed contacts against the true surface, in a cross-section of
-    the cylinder seen down its axis, the world's up at the top.
+    the object seen down its axis, the world's up at the top.
 
     Each contact is projected along the axis: a dot at its sensed position, a
     green arrow along its sensed normal and a grey arrow along the true
-    inward normal there; the black circle is the true surface.
+    inward normal there; the black line is the true surface's section through
+    the object's centre (a round shape's circle, else traced from its nearest
+    surface points).
 
     Args:
-        scenario: gives the cylinder.
+        scenario: gives the object.
         sensed: region -> (position, normal), world frame.
         axes: matplotlib axes to draw in (a new figure if None).
         arrow_length: drawn length of a unit normal, m.
@@ -146,17 +155,14 @@ def plot_sensed_vs_true(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, 
         import matplotlib.pyplot as plt
 
         _, axes = plt.subplots(figsize=(6, 6))
-    radius = scenario.cylinder.radius
     centre, across, up = cross_section_basis(scenario)
     basis = np.vstack([across, up])  # world -> the view's 2-D coordinates
-    angle = np.linspace(0, 2 * np.pi, 200)
-    axes.plot(radius * np.cos(angle), radius * np.sin(angle), color="black",
-              linewidth=1.5, label="true surface")
+    outline, radius = _section_outline(scenario, centre, across, up)
+    axes.plot(*outline, color="black", linewidth=1.5, label="true surface")
     for k, (region, (p_W, n_W)) in enumerate(sorted(sensed.items())):
         p = basis @ (np.asarray(p_W) - centre)
         n = basis @ np.asarray(n_W)
-        r = float(np.linalg.norm(p))
-        true_n = -p / r if r > 0 else np.zeros(2)
+        true_n = basis @ true_contacts(scenario, np.asarray(p_W)[None, :])[1][0]
         axes.plot(*p, "o", color="tab:orange", markersize=4)
         axes.annotate(region, p, fontsize=7, xytext=(4, 4), textcoords="offset points")
         axes.arrow(*p, *(arrow_length * true_n), color="0.55", width=0.0003,
@@ -176,17 +182,31 @@ def plot_sensed_vs_true(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, 
     return axes
 
 
+def _section_outline(scenario: Scenario, centre, across, up, samples: int = 200):
+    """((2, samples) the section's outline in the view, its largest radius, m)."""
+    shape = geometry.object_geometry(scenario.object)
+    angle = np.linspace(0, 2 * np.pi, samples)
+    if hasattr(scenario.object, "radius"):
+        radius = scenario.object.radius
+        return np.vstack([radius * np.cos(angle), radius * np.sin(angle)]), radius
+    far = 4.0 * max(shape.top_height(d) for d in np.eye(3))
+    ring = centre + far * (np.outer(np.cos(angle), across) + np.outer(np.sin(angle), up))
+    points = true_contacts(scenario, ring)[0] - centre
+    outline = np.vstack([points @ across, points @ up])
+    return outline, float(np.linalg.norm(outline, axis=0).max())
+
+
 def fingers_across_axis_deg(grasp: GraspDiagram, context, scenario: Scenario) -> float:
     """Angle between the palm's finger direction (its x) and the plane across
-    the cylinder's axis, degrees: 0 when the fingers wrap around the
-    cylinder, 90 when they lie along it (true geometry, to judge a grasp)."""
+    the object's axis, degrees: 0 when the fingers wrap around the
+    object, 90 when they lie along it (true geometry, to judge a grasp)."""
     plant = grasp.scene.plant
     plant_context = plant.GetMyContextFromRoot(context)
     # Each pose is held in a variable: a column of a temporary's rotation
     # would outlive the memory it views.
     X_WP = plant.GetFrameByName(PALM_BODY).CalcPoseInWorld(plant_context)
     x_P = np.array(X_WP.rotation().col(0))
-    X_WC = cylinder_pose(scenario)
+    X_WC = object_pose(scenario)
     axis = np.array(X_WC.rotation().col(2))
     return math.degrees(math.asin(float(np.clip(abs(x_P @ axis), 0.0, 1.0))))
 

@@ -14,10 +14,12 @@ import pathlib
 import re
 
 import numpy as np
-from pydrake.geometry import Cylinder, Meshcat, Rgba
+from pydrake.geometry import Meshcat, Rgba
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_wbgrasp import objects
 from drake_wbgrasp.diagram import GraspDiagram, build_grasp_diagram
+from drake_wbgrasp.object_geometry import object_geometry
 from drake_wbgrasp.scenario import Scenario
 from drake_wbgrasp.trial import TrialResult, TrialRunner
 from drake_wbgrasp.visualization.drawing import ContactStyle, ContactVisualizer
@@ -31,8 +33,11 @@ RECORDING_FPS = 32.0
 #: cost wall time (each publish is ~50 Meshcat calls); the controller itself
 #: runs at 10 ms.
 CONTACT_PUBLISH_PERIOD = 1.0 / RECORDING_FPS
-#: MeshcatVisualizer's path of the cylinder's visual geometry (scene.py).
-CYLINDER_VISUAL_PATH = "/drake/visualizer/object/cylinder/object/cylinder_visual"
+def object_visual_path(scenario: Scenario) -> str:
+    """MeshcatVisualizer's path of the object's visual geometry (scene.py:
+    model instance "object", a body and a visual named after its shape)."""
+    name = objects.shape_name(scenario.object)
+    return f"/drake/visualizer/object/{name}/object/{name}_visual"
 
 
 def add_contact_visualizer(grasp: GraspDiagram, meshcat: Meshcat, scenario: Scenario, *,
@@ -188,7 +193,7 @@ def run_trial_with_meshcat(scenario: Scenario, experiment: str, trial: int, *,
     """Runs one trial drawn live in Meshcat, optionally recorded to HTML.
 
     Meshcat shows the arm-hand with its tactile regions (the blue pads and
-    the phalanges), the cylinder, and, updated every CONTACT_PUBLISH_PERIOD
+    the phalanges), the object, and, updated every CONTACT_PUBLISH_PERIOD
     of sim time, the sensed contact points and normals and the net force
     (red) and net moment (blue, double head) of the metric contacts.
 
@@ -207,21 +212,21 @@ def run_trial_with_meshcat(scenario: Scenario, experiment: str, trial: int, *,
     return runner.run(experiment, trial, record_html=record_html)
 
 
-def set_cylinder_opacity(meshcat: Meshcat, scenario: Scenario, alpha: float) -> None:
-    """Redraws the cylinder see-through (alpha in 0..1), so that the contacts
-    and normals on and inside its surface show. The cylinder is welded, so
+def set_object_opacity(meshcat: Meshcat, scenario: Scenario, alpha: float) -> None:
+    """Redraws the object see-through (alpha in 0..1), so that the contacts
+    and normals on and inside its surface show. The object is welded, so
     only its colour changes; a diagram's initialization redraws it opaque."""
-    c = scenario.cylinder
-    meshcat.SetObject(CYLINDER_VISUAL_PATH, Cylinder(c.radius, c.length),
+    meshcat.SetObject(object_visual_path(scenario),
+                      object_geometry(scenario.object).drake_shape(),
                       Rgba(0.9, 0.4, 0.2, alpha))
 
 
 def look_at_grasp(meshcat: Meshcat, scenario: Scenario, distance: float = 0.35) -> None:
-    """Points Meshcat's camera at the top of the cylinder, where the hand
+    """Points Meshcat's camera at the top of the object, where the hand
     grasps it, from obliquely along its axis (`distance` away, m)."""
     centre, across, top = cross_section_basis(scenario)
     axis = np.cross(top, across)
-    target = centre + 0.5 * scenario.cylinder.radius * top
+    target = centre + 0.5 * object_geometry(scenario.object).length_scale * top
     direction = 0.9 * axis - 0.35 * across + 0.1 * top
     meshcat.SetCameraPose(target + distance * direction / np.linalg.norm(direction), target)
 
