@@ -26,8 +26,9 @@ import numpy as np
 #: leave; a groove or a waist takes more).
 CONVEX_VOLUME_RATIO = 0.999
 #: [ours] `box_depth` measures the box's points within this of a mesh
-#: vertex, m: the watch sees a penetration grow tick by tick, far below this.
-CULL_MARGIN = 0.01
+#: vertex, m: more than every penetration bound (a trial's 3 mm, the hold
+#: test's 5 mm), and the watch sees a penetration grow tick by tick.
+CULL_MARGIN = 0.006
 
 
 def read_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
@@ -114,6 +115,7 @@ class TriangleMesh:
         centre = (a + b + c) / 3.0
         self._centres = centre
         self._radii = np.max([np.linalg.norm(p - centre, axis=1) for p in (a, b, c)], axis=0)
+        self._low, self._high = self.vertices.min(axis=0), self.vertices.max(axis=0)
 
     def _check_edges(self) -> np.ndarray:
         """(T, 3, 3) the pseudonormal of each triangle's edges (ab, bc, ca):
@@ -254,12 +256,16 @@ class TriangleMesh:
         vertex inside the box (its distance to the box's nearest face). A box
         face pressed on the surface is caught by the second (a flat triangle
         reaches deepest into a face at a vertex), a box corner or edge
-        poking in by the first. Box points farther than CULL_MARGIN from every
-        mesh vertex are left out.
+        poking in by the first. Box points outside the mesh's bounding box
+        (outside the mesh) or farther than CULL_MARGIN from every mesh vertex
+        are left out.
         """
         half = np.asarray(half_extents, dtype=float)
         R, p = X_MB.rotation().matrix(), X_MB.translation()
-        distances = self.signed_distances(box_points @ R.T + p, CULL_MARGIN)
+        points = box_points @ R.T + p
+        # Outside the mesh's bounding box is outside the mesh.
+        points = points[np.all((points >= self._low) & (points <= self._high), axis=1)]
+        distances = self.signed_distances(points, CULL_MARGIN)
         inside_points = distances[np.isfinite(distances)]
         deepest_point = max(0.0, -float(inside_points.min())) if len(inside_points) else 0.0
         in_box = (self.vertices - p) @ R  # the mesh's vertices in the box frame

@@ -5,13 +5,13 @@ import re
 
 import pytest
 
-from drake_wbgrasp import opposition
+from drake_wbgrasp import objects, opposition
 from drake_wbgrasp import scenario as scenario_module
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.scenario import Scenario, load_scenario, scenario_to_yaml
 
 OUR_SCHEMAS = [
-    scenario_module.CylinderConfig,
+    *objects.SHAPES.values(),
     scenario_module.RobotStartConfig,
     scenario_module.ControllerConfig,
     scenario_module.ExperimentConfig,
@@ -43,7 +43,7 @@ def test_defaults_round_trip_through_yaml():
 def test_unknown_key_is_rejected_with_its_name():
     """An unknown key fails with a one-line message naming it."""
     with pytest.raises(ValueError) as info:
-        load_scenario(text="cylinder: {radius: 0.04, colour: red}")
+        load_scenario(text="object: !Cylinder {radius: 0.04, colour: red}")
     message = str(info.value)
     assert "colour" in message and "\n" not in message
 
@@ -60,13 +60,14 @@ def test_unknown_key_in_file_is_rejected(tmp_path):
 def test_wrong_type_is_rejected():
     """A string where a number belongs is rejected."""
     with pytest.raises(ValueError) as info:
-        load_scenario(text="cylinder: {radius: big}")
+        load_scenario(text="object: {radius: big}")
     assert "radius" in str(info.value)
 
 
 @pytest.mark.parametrize("text, field", [
-    ("cylinder: {radius: 0}", "cylinder.radius"),
-    ("cylinder: {length: -1}", "cylinder.length"),
+    ("object: {radius: 0}", "object.radius"),
+    ("object: !Cylinder {length: -1}", "object.length"),
+    ("object: !Box {size: [0.06, 0, 0.2]}", "object.size[1]"),
     ("plant_config: {time_step: 0}", "plant_config.time_step"),
     ("experiment: {trials: 0}", "experiment.trials"),
     ("experiment: {probes: -2}", "experiment.probes"),
@@ -90,7 +91,7 @@ def test_missing_file_is_a_value_error():
 def test_yaml_that_does_not_parse():
     """Broken YAML is a ValueError, not a crash."""
     with pytest.raises(ValueError):
-        load_scenario(text="cylinder: {radius: [")
+        load_scenario(text="object: {radius: [")
 
 
 def test_a_switch_probe_no_layer_gives_is_half_the_probes():
@@ -139,9 +140,9 @@ def test_layers_apply_in_order_and_shortcuts_are_named_by_their_option():
     layers = [YamlLayer(label="--scenario-text", option="--scenario-text",
                         text="seed: 3\nexperiment: {trials: 7}"),
               option_layer("--trials", "experiment.trials", "2"),
-              option_layer("--radius", "cylinder.radius", "3e-2")]
+              option_layer("--radius", "object.radius", "3e-2")]
     dut = scenario_module.scenario_from_layers(layers)
-    assert (dut.seed, dut.experiment.trials, dut.cylinder.radius) == (3, 2, 0.03)
+    assert (dut.seed, dut.experiment.trials, dut.object.radius) == (3, 2, 0.03)
     with pytest.raises(ValueError) as info:
         scenario_module.scenario_from_layers([option_layer("--trials", "experiment.trials",
                                                            "many")])
@@ -154,5 +155,22 @@ def test_layers_apply_in_order_and_shortcuts_are_named_by_their_option():
     # A shortcut's text cannot add keys: it is one plain word or a quoted string.
     with pytest.raises(ValueError) as info:
         scenario_module.scenario_from_layers(
-            [option_layer("--radius", "cylinder.radius", "0.04, length: 9")])
+            [option_layer("--radius", "object.radius", "0.04, length: 9")])
     assert info.value.line().startswith("error: --radius: 0.04, length: 9: a number")
+
+
+def test_the_old_cylinder_key_is_read_as_a_tagged_cylinder():
+    """`cylinder: {...}` loads as `object: !Cylinder {...}` (keeping the earlier
+    layers' cylinder fields), writes back as `object:`, and refuses to share a
+    layer with `object:`."""
+    dut = load_scenario(text="cylinder: {radius: 0.05}")
+    assert dut.object == objects.Cylinder(radius=0.05)
+    assert "object:" in scenario_to_yaml(dut) and "cylinder:" not in scenario_to_yaml(dut)
+    layers = [scenario_module.YamlLayer(label="a", option="--scenario-text",
+                                        text="object: {length: 0.5}"),
+              scenario_module.YamlLayer(label="b", option="--scenario-text",
+                                        text="cylinder: {radius: 0.03}")]
+    both = scenario_module.scenario_from_layers(layers)
+    assert (both.object.radius, both.object.length) == (0.03, 0.5)
+    with pytest.raises(ValueError, match="give the object once"):
+        load_scenario(text="cylinder: {radius: 0.05}\nobject: !Sphere {}")

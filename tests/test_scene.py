@@ -143,7 +143,7 @@ def test_box_in_cylinder_depth_is_exact_on_the_side():
     reaches 0."""
     from pydrake.math import RollPitchYaw
 
-    from drake_wbgrasp.logger import box_in_cylinder_depth
+    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
 
     radius, half = 0.04, np.array([0.01, 0.02, 0.005])
     X_WC = RigidTransform(RollPitchYaw(0.3, -0.2, 0.1), [0.1, -0.2, 0.3])
@@ -174,7 +174,7 @@ def test_box_in_cylinder_depth_stops_at_the_end_caps():
     (the infinite cylinder would say 5 mm); straddling a cap with 1 mm of its length inside,
     1 mm (the depth below the cap); a box along the axis through the middle reaches a whole
     radius, capped by neither end."""
-    from drake_wbgrasp.logger import box_in_cylinder_depth
+    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
 
     radius, length, half = 0.04, 0.30, np.array([0.01, 0.02, 0.005])
     X_WC = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.1, -0.2, 0.3])
@@ -199,14 +199,17 @@ def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(clos
     """On every box-cylinder contact of the closed hand the exact depth and the scene graph's
     point-pair depth agree to 0.1 mm (they part only where FCL's estimate jumps), and the
     logger's per-pair depth is the exact one."""
-    from drake_wbgrasp.logger import ProbeLogger, box_in_cylinder_depth
+    from drake_wbgrasp.logger import ProbeLogger
+    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
     from drake_wbgrasp.opposition import default_opposition_spaces
+    from drake_wbgrasp.penetration import ObjectPenetration
 
     scene, context = closed_hand["scene"], closed_hand["context"]
     query = scene.scene_graph.get_query_output_port().Eval(
         scene.scene_graph.GetMyContextFromRoot(context))
     inspector = query.inspector()
-    logger = ProbeLogger(spaces=default_opposition_spaces(), period=0.01)
+    logger = ProbeLogger(spaces=default_opposition_spaces(), period=0.01,
+                         penetration=ObjectPenetration(scene.object_geometry, Scenario().object))
     pairs = query.ComputePointPairPenetration()
     assert len(pairs) >= 3
     for pair in pairs:
