@@ -11,7 +11,13 @@ in the object frame O unless said:
   - `length_scale`: half its smallest bounding-box extent (a round shape's
     radius), the length torques are divided by in the grasp quality;
   - `nearest_surface(p)`: each point's nearest surface point and the inward
-    normal there (outcome.true_contacts, the tactile checks);
+    normal there (outcome.true_contacts);
+  - `normal_errors_deg(p, n)`: how far each sensed normal n (at sensed
+    point p) is from the true surface's inward normal: on a smooth shape
+    (cylinder side, sphere, capsule) from the nearest point's; on a box or a
+    mesh from the nearest normal the surface has within NORMAL_TOLERANCE
+    of p (the cone of the faces there: at an edge, where a tactile patch
+    spans two faces, every normal between theirs is true);
   - `box_depth(X_WB, half_extents, X_WO)`: how deep a box (the robot's
     tactile and link geometry) reaches into the object, world poses: exact
     for every primitive, sampled exactly for a mesh (`triangle_mesh`);
@@ -36,6 +42,29 @@ BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)
                       if np.count_nonzero(BOX_VERTEX_SIGNS[i] != BOX_VERTEX_SIGNS[j]) == 1])
 #: [ours] A mesh's box depth samples each box edge at most this far apart, m.
 EDGE_SAMPLE_SPACING = 0.001
+#: [ours] On a box or a mesh a sensed normal is judged against the normals
+#: the surface has within this of the sensed point, m (the tactile checks'
+#: position tolerance).
+NORMAL_TOLERANCE = 0.002
+
+
+def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise angles between unit vectors, degrees."""
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def angle_to_cone_deg(normal: np.ndarray, generators: np.ndarray) -> float:
+    """The angle (degrees) from a unit vector to the convex cone spanned by
+    the rows of `generators` (0 inside it): to its projection on the cone
+    (scipy's non-negative least squares)."""
+    from scipy.optimize import nnls
+
+    weights, _ = nnls(np.asarray(generators, dtype=float).T, np.asarray(normal, dtype=float))
+    nearest = weights @ generators
+    length = float(np.linalg.norm(nearest))
+    if length < 1e-12:
+        return 90.0 + float(np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(normal))))))
+    return float(np.degrees(np.arccos(np.clip(normal @ nearest / length, -1.0, 1.0))))
 
 
 def box_vertices(half_extents) -> np.ndarray:
@@ -171,10 +200,13 @@ def box_to_segment_distance(a_B: np.ndarray, b_B: np.ndarray, half) -> float:
 
 
 class _Round:
-    """Shared by the shapes with a radius."""
+    """Shared by the shapes with a radius (smooth but for a cylinder's rims)."""
 
     def seat_radius(self, across: np.ndarray) -> float:
         return self.config.radius
+
+    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return _angles_deg(self.nearest_surface(p_O)[1], n_O)
 
 
 class CylinderGeometry(_Round):
@@ -315,6 +347,21 @@ class BoxGeometry:
             normals.append(normal)
         return np.array(points), np.array(normals)
 
+    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        errors = []
+        for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O)):
+            faces = []
+            for axis in range(3):
+                for sign in (1.0, -1.0):
+                    point = np.clip(p, -self.half, self.half)
+                    point[axis] = sign * self.half[axis]  # the face's nearest point
+                    if np.linalg.norm(p - point) <= NORMAL_TOLERANCE:
+                        faces.append(-sign * np.eye(3)[axis])
+            if not faces:
+                faces = [self.nearest_surface(p[None, :])[1][0]]
+            errors.append(angle_to_cone_deg(n, np.array(faces)))
+        return np.array(errors)
+
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         return box_in_box_depth(X_WO.inverse().multiply(X_WB), half_extents, self.half)
 
@@ -343,6 +390,15 @@ class MeshGeometry:
     def nearest_surface(self, p_O: np.ndarray):
         nearest, _, inward = self.mesh.closest_points(p_O)
         return nearest, inward
+
+    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        errors = []
+        for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O)):
+            faces = self.mesh.faces_near(p, NORMAL_TOLERANCE)
+            generators = (-self.mesh.face_normals[faces] if len(faces)
+                          else self.nearest_surface(p[None, :])[1])
+            errors.append(angle_to_cone_deg(n, generators))
+        return np.array(errors)
 
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         key = tuple(np.asarray(half_extents, dtype=float))

@@ -84,7 +84,9 @@ class Sphere:
     radius: float = 0.05
     position: list[float] = field(default_factory=_origin)
     rpy_deg: list[float] = field(default_factory=_lying)
-    mesh_resolution_hint: float = 0.01
+    # [ours] 5 mm: at 10 mm the tessellated sphere's facets turned the sensed
+    # normals up to 5.7 degrees from the true sphere's (3.3 at 5 mm).
+    mesh_resolution_hint: float = 0.005
     mu: float = 1.0
 
 
@@ -174,7 +176,7 @@ def resolve_url(url: str) -> str:
         return url
     from pydrake.multibody.parsing import PackageMap
 
-    from drake_wbgrasp.scene import models_dir
+    from drake_wbgrasp.model_files import models_dir
 
     package_map = PackageMap()
     package_map.Add("drake_wbgrasp", str(models_dir()))

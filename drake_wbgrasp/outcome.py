@@ -69,8 +69,10 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     object's friction coefficient (the pads' is 1, and Drake combines two
     coefficients as 2 a b / (a + b)), torques about the object's centroid
     over its length scale (a round shape's radius, else half its smallest
-    bounding-box extent: `object_geometry`); and how far the sensed contacts lie from the true ones
-    (largest position error, m, and normal error, degrees)."""
+    bounding-box extent: `object_geometry`); and how far the sensed contacts
+    lie from the true ones (largest position error, m, and normal error,
+    degrees: `object_geometry.normal_errors_deg`, which on a box or a mesh
+    takes every normal the surface has within 2 mm, as at an edge)."""
     keys = OUTCOME_KEYS[7:]
     if snapshot is None or len(snapshot.positions) == 0:
         return dict.fromkeys(keys, math.nan)
@@ -84,11 +86,13 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
                                                  **options)
     points, normals = true_contacts(scenario, snapshot.positions)
     true = grasp_quality.quality_from_contacts(points, normals, **options)
-    cosines = np.clip(np.einsum("ij,ij->i", normals, snapshot.normals), -1.0, 1.0)
+    R_OW = object_pose(c).rotation().inverse()
+    p_O = (R_OW.matrix() @ (snapshot.positions - object_pose(c).translation()).T).T
+    normal_errors = geometry.normal_errors_deg(p_O, (R_OW.matrix() @ snapshot.normals.T).T)
     return {"force_closure": int(sensed["force_closure"]),
             "epsilon_l1": sensed["epsilon_l1"], "epsilon_linf": sensed["epsilon_linf"],
             "force_closure_true": int(true["force_closure"]),
             "epsilon_l1_true": true["epsilon_l1"], "epsilon_linf_true": true["epsilon_linf"],
             "sensing_position_error_m": float(np.linalg.norm(
                 points - snapshot.positions, axis=1).max()),
-            "sensing_normal_error_deg": float(np.degrees(np.arccos(cosines)).max())}
+            "sensing_normal_error_deg": float(normal_errors.max())}

@@ -10,7 +10,6 @@ if gravity-compensated: the paper's simulation was kinematic).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from pydrake.geometry import (
     AddContactMaterial,
@@ -30,6 +29,7 @@ from pydrake.multibody.tree import CalcSpatialInertia, ModelInstanceIndex, Spati
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_wbgrasp import objects
+from drake_wbgrasp.model_files import models_dir
 from drake_wbgrasp.object_geometry import object_geometry, object_pose
 from drake_wbgrasp.scenario import Scenario
 
@@ -61,16 +61,6 @@ ARM_JOINTS: tuple[str, ...] = (
     "shoulder_yaw", "shoulder_pitch", "shoulder_roll", "elbow",
     "forearm_roll", "wrist_pitch", "wrist_yaw",
 )
-
-
-def models_dir() -> Path:
-    """The folder holding package.xml: installed package first, then source."""
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "models", here.parent / "models"):
-        if (candidate / "package.xml").is_file():
-            return candidate
-    raise FileNotFoundError(
-        f"models: package.xml not found beside {here}: reinstall drake_wbgrasp")
 
 
 def make_parser(plant: MultibodyPlant) -> Parser:

@@ -25,9 +25,9 @@ import numpy as np
 #: convex hull's (0.1 % short: what rounding and a tessellated flat face
 #: leave; a groove or a waist takes more).
 CONVEX_VOLUME_RATIO = 0.999
-#: [ours] `box_depth` measures the box's points within this of a mesh
-#: vertex, m: more than every penetration bound (a trial's 3 mm, the hold
-#: test's 5 mm), and the watch sees a penetration grow tick by tick.
+#: [ours] `box_depth` measures the box's points within this of the mesh's
+#: surface, m: more than every penetration bound (a trial's 3 mm, the hold
+#: test's 5 mm).
 CULL_MARGIN = 0.006
 
 
@@ -100,13 +100,13 @@ class TriangleMesh:
         if np.any(area2 <= 1e-18):
             raise ValueError(f"{int(np.sum(area2 <= 1e-18))} faces have no area")
         self.face_normals = cross / area2[:, None]
+        self._edge_normals = self._check_edges()
         self.volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
         if self.volume <= 0.0:
             raise ValueError("its faces wind inward (its volume is negative): an OBJ's "
                              "faces go counter-clockwise seen from outside")
         self.centroid = (np.einsum("i,ij->j", np.einsum("ij,ij->i", a, np.cross(b, c)),
                                    a + b + c) / 24.0) / self.volume
-        self._edge_normals = self._check_edges()
         vertex_normals = np.zeros_like(self.vertices)
         weighted = _corner_angles(a, b, c)[:, :, None] * self.face_normals[:, None, :]
         for k in range(3):
@@ -240,6 +240,17 @@ class TriangleMesh:
         inward[rows] = -unit
         return nearest, distance, inward
 
+    def faces_near(self, point: np.ndarray, distance: float) -> np.ndarray:
+        """The triangles within `distance` of a point (exact), indices."""
+        point = np.asarray(point, dtype=float)
+        _, centre_tree = self._trees
+        faces = np.array(centre_tree.query_ball_point(point, distance + self._radii.max()),
+                         dtype=int)
+        if len(faces) == 0:
+            return faces
+        _, d2, _ = self._nearest_pairs(np.tile(point, (len(faces), 1)), faces)
+        return faces[d2 <= distance ** 2]
+
     def signed_distances(self, points: np.ndarray, max_distance: float = np.inf
                          ) -> np.ndarray:
         """(n,) each point's signed distance to the surface, negative inside,
@@ -256,16 +267,23 @@ class TriangleMesh:
         vertex inside the box (its distance to the box's nearest face). A box
         face pressed on the surface is caught by the second (a flat triangle
         reaches deepest into a face at a vertex), a box corner or edge
-        poking in by the first. Box points outside the mesh's bounding box
-        (outside the mesh) or farther than CULL_MARGIN from every mesh vertex
-        are left out.
+        poking in by the first. Both are exact while the box reaches in less
+        than the object is thick there (the deepest point then lies on the
+        box's surface); a box the object passes through is reported less
+        deep than it is (past 3 mm: tests/test_objects.py), which the watch,
+        seeing a penetration grow tick by tick, flags on its way. Box points
+        outside the mesh's bounding box
+        (outside the mesh) or farther than CULL_MARGIN from its surface are
+        left out.
         """
         half = np.asarray(half_extents, dtype=float)
         R, p = X_MB.rotation().matrix(), X_MB.translation()
         points = box_points @ R.T + p
         # Outside the mesh's bounding box is outside the mesh.
         points = points[np.all((points >= self._low) & (points <= self._high), axis=1)]
-        distances = self.signed_distances(points, CULL_MARGIN)
+        # A point within CULL_MARGIN of the surface is within that plus a
+        # triangle's radius of a vertex.
+        distances = self.signed_distances(points, CULL_MARGIN + float(self._radii.max()))
         inside_points = distances[np.isfinite(distances)]
         deepest_point = max(0.0, -float(inside_points.min())) if len(inside_points) else 0.0
         in_box = (self.vertices - p) @ R  # the mesh's vertices in the box frame

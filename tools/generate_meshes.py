@@ -12,6 +12,7 @@ the cap's centre), faces counter-clockwise seen from outside. Metres.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def loft(rings: list[np.ndarray], heights: list[float], cap_rings: int = 4
         first = start + cap * ((cap_rings - 1) * n + 1)
         inner = [outer] + [first + k * n for k in range(cap_rings - 1)]
         centre = first + (cap_rings - 1) * n
-        for i0, i1 in zip(inner, inner[1:]):
+        for i0, i1 in itertools.pairwise(inner):
             for j in range(n):
                 a, b = i0 + j, i0 + (j + 1) % n
                 c, d = i1 + (j + 1) % n, i1 + j

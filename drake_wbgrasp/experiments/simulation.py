@@ -137,8 +137,8 @@ def check_starts(runner, experiment: str, trials: int) -> None:
         except Exception as error:  # an unreachable or intersecting start
             first = first or one_line(error)
     raise InputError("object", describe(runner.scenario.object),
-                     f"an object the robot's start can clear: none of the {trials} sampled "
-                     f"starts succeeds (trial 0: {first})")
+                     "an object the robot can start clear of and reach: none of the "
+                     f"{trials} sampled starts succeeds (trial 0: {first})")
 
 
 def physics_limits(scenario) -> dict[str, str]:

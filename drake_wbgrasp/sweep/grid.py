@@ -4,7 +4,8 @@ and each point as a YAML layer over the base scenario. Pure Python and PyYAML
 
 A FIELD is a dotted scenario path (`controller.step_size`, `seed`); the
 values are split at the commas outside brackets, braces and quotes, and each
-is read as YAML (`0.25`, `null`, `[0, 0, 0.01]`, a path). Points are the
+is read as YAML (`0.25`, `null`, `[0, 0, 0.01]`, a path, a tagged mapping
+such as `!Sphere {radius: 0.05}` for `object`). Points are the
 product of the options' values in the order given, the first option varying
 slowest; point i's folder is `<i>_<slug>`, the slug made of the fields' last
 names and the values.
@@ -19,6 +20,7 @@ from collections.abc import Sequence
 
 import yaml
 
+from drake_wbgrasp import tagged_yaml
 from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.yaml_layers import YamlLayer
 
@@ -76,8 +78,7 @@ class Point:
 
 def value_text(value) -> str:
     """A value as one line of YAML (that reads back as the same value)."""
-    text = yaml.safe_dump(value, default_flow_style=True, width=10**6).strip()
-    return text[:-3].strip() if text.endswith("...") else text
+    return tagged_yaml.one_line(value)
 
 
 def split_values(text: str) -> list[str]:
@@ -117,7 +118,7 @@ def parse_value(text: str):
     if _EXPONENT_FLOAT.fullmatch(text):
         return float(text)
     try:
-        return yaml.safe_load(text)
+        return tagged_yaml.load(text)
     except yaml.YAMLError as error:
         raise ValueError(f"not one YAML value ({type(error).__name__})") from None
 
@@ -189,7 +190,7 @@ def settings_tree(settings: Sequence[tuple[str, object]]) -> dict:
 
 def settings_layer(settings: Sequence[tuple[str, object]]) -> YamlLayer:
     """(field, value) pairs as a YAML layer named after --grid."""
-    text = yaml.safe_dump(settings_tree(settings), default_flow_style=False, width=10**6)
+    text = tagged_yaml.dump(settings_tree(settings))
     return YamlLayer(label=OPTION, option=OPTION, text=text)
 
 
