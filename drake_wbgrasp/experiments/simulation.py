@@ -126,6 +126,8 @@ def check_starts(runner, experiment: str, trials: int) -> None:
     from drake_wbgrasp.objects import describe
     from drake_wbgrasp.trial import sample_initial_condition
 
+    if not hasattr(runner, "start_configuration"):
+        return  # a runner that poses no starts (a test's fake)
     grasp = runner.diagram(experiment)
     first = ""
     for trial in range(trials):
