@@ -14,10 +14,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.math import RigidTransform, RollPitchYaw
 from scipy.spatial import QhullError
 
 from drake_wbgrasp import grasp_quality
+from drake_wbgrasp.object_geometry import object_geometry, object_pose
 from drake_wbgrasp.probe import ProbeSnapshot
 from drake_wbgrasp.scenario import Scenario
 
@@ -54,27 +54,14 @@ def search_outcome(rows: list[dict]) -> dict:
 def true_contacts(scenario: Scenario, positions: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The true object's surface point nearest each sensed contact position,
-    and the object's normal there, into the object (the cylinder's side or
-    an end cap), world, m."""
-    c = scenario.cylinder
-    X_WC = RigidTransform(RollPitchYaw(np.radians(c.rpy_deg)), c.position)
-    p_C = X_WC.inverse().multiply(np.asarray(positions, dtype=float).T).T
-    points, normals = [], []
-    for p in p_C:
-        radial = np.array([p[0], p[1], 0.0])
-        rho = float(np.linalg.norm(radial))
-        u = radial / rho if rho > 1e-12 else np.array([1.0, 0.0, 0.0])
-        side = np.array([*(c.radius * u[:2]), np.clip(p[2], -c.length / 2, c.length / 2)])
-        cap_z = math.copysign(c.length / 2, p[2])
-        cap = np.array([*(min(rho, c.radius) * u[:2]), cap_z])
-        if np.linalg.norm(p - side) <= np.linalg.norm(p - cap):
-            points.append(side)
-            normals.append(-np.array([u[0], u[1], 0.0]))
-        else:
-            points.append(cap)
-            normals.append(np.array([0.0, 0.0, -math.copysign(1.0, p[2])]))
-    R = X_WC.rotation().matrix()
-    return (X_WC.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
+    and the object's normal there, into the object (a cylinder's side or an
+    end cap, a box's nearest face, a mesh's nearest triangle:
+    `object_geometry`), world, m."""
+    X_WO = object_pose(scenario.object)
+    p_O = X_WO.inverse().multiply(np.asarray(positions, dtype=float).T).T
+    points, normals = object_geometry(scenario.object).nearest_surface(p_O)
+    R = X_WO.rotation().matrix()
+    return (X_WO.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
 
 
 def _quality(positions, normals, options) -> dict:
@@ -92,19 +79,27 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     last probe's contacts, as sensed and as they truly are, with mu the
     object's friction coefficient (the pads' is 1, and Drake combines two
     coefficients as 2 a b / (a + b)), torques about the object's centroid
-    over its radius; and how far the sensed contacts lie from the true ones
-    (largest position error, m, and normal error, degrees)."""
+    over its length scale (a round shape's radius, else half its smallest
+    bounding-box extent: `object_geometry`); and how far the sensed contacts
+    lie from the true ones (largest position error, m, and normal error,
+    degrees: `object_geometry.normal_errors_deg`, which on a box or a mesh
+    takes every normal the surface has within 2 mm, as at an edge)."""
     keys = OUTCOME_KEYS[7:]
     if snapshot is None or len(snapshot.positions) == 0:
         return dict.fromkeys(keys, math.nan)
-    c = scenario.cylinder
+    c = scenario.object
+    geometry = object_geometry(c)
     mu = 2 * c.mu * 1.0 / (c.mu + 1.0)
-    center, length = np.asarray(c.position, dtype=float), c.radius
+    center = object_pose(c).multiply(geometry.centroid)
+    length = geometry.length_scale
     options = dict(mu=mu, center=center, length=length, linf_tolerance=LINF_TOLERANCE)
     sensed = _quality(snapshot.positions, snapshot.normals, options)
     points, normals = true_contacts(scenario, snapshot.positions)
     true = _quality(points, normals, options)
-    cosines = np.clip(np.einsum("ij,ij->i", normals, snapshot.normals), -1.0, 1.0)
+    R_OW = object_pose(c).rotation().inverse()
+    p_O = (R_OW.matrix() @ (snapshot.positions - object_pose(c).translation()).T).T
+    normal_errors = geometry.normal_errors_deg(p_O, (R_OW.matrix() @ snapshot.normals.T).T)
+
     def closure(q):
         return math.nan if q["force_closure"] is math.nan else int(q["force_closure"])
 
@@ -114,4 +109,4 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
             "epsilon_l1_true": true["epsilon_l1"], "epsilon_linf_true": true["epsilon_linf"],
             "sensing_position_error_m": float(np.linalg.norm(
                 points - snapshot.positions, axis=1).max()),
-            "sensing_normal_error_deg": float(np.degrees(np.arccos(cosines)).max())}
+            "sensing_normal_error_deg": float(normal_errors.max())}
