@@ -233,9 +233,9 @@ def test_another_grid_or_no_resume_is_refused(swept, tmp_path, capsys, argv, wor
     ("controller.stepsize=0.1,0.2", "error: --grid controller.stepsize: 0.1: not a key of "
                                     "controller; allowed: period, "),
     ("controller.step_size=0.1,abc", "error: --grid controller.step_size: abc: a number"),
-    ("cylinder.radius=0.04,-0.01", "error: --grid cylinder.radius: -0.01: must be a "
+    ("object.radius=0.04,-0.01", "error: --grid object.radius: -0.01: must be a "
                                    "positive number (at grid point 1: "),
-    ("cylinder.position=[0, 0]", "error: --grid cylinder.position: [0.0, 0.0]: must be 3 "
+    ("object.position=[0, 0]", "error: --grid object.position: [0.0, 0.0]: must be 3 "
                                  "numbers"),
     ("model_url={tmp}/no_such_model.sdf", "error: --grid model_url: {tmp}/no_such_model.sdf:"
                                           " a model file that exists and parses"),
