@@ -488,6 +488,29 @@ def test_killed_run_keeps_finished_trials_and_resume_matches(reference, tmp_path
         [records.LOCK, records.MANIFEST, *(f"palmar-{trial:05d}.json" for trial in range(3))])
 
 
+def test_a_signal_while_a_pool_waits_is_held_and_raised_where_no_lock_is_held():
+    """A SIGTERM that comes while the pool's results are awaited does not raise
+    inside concurrent.futures (it could leave a future's lock taken and the run
+    hung); it is raised by check(), through the handler that was in place."""
+    from drake_wbgrasp.experiments.executors import _HeldSignals
+
+    def handler(signum, frame):
+        raise runner.Interrupted(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        with _HeldSignals() as signals:
+            signals.check()  # Nothing held: nothing happens.
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)  # Handlers run between bytecodes: it has run by now.
+            with pytest.raises(runner.Interrupted) as raised:
+                signals.check()
+            assert raised.value.signum == signal.SIGTERM
+        assert signal.getsignal(signal.SIGTERM) is handler  # restored
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def test_sigterm_stops_workers_keeps_trials_and_resume_matches(reference, tmp_path, capsys):
     """SIGTERM with 2 workers: exit 143 with the command that resumes, no worker
     left running, finished trials kept; --resume gives the same files."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import multiprocessing
+import signal
 import sys
 import threading
 import time
@@ -51,6 +52,9 @@ MAX_WORKER_ATTEMPTS = 2
 # [ours] How many scenarios' runners a worker thread keeps (each holds one
 # diagram per experiment); a sweep over scenarios rebuilds the others.
 RUNNERS_PER_THREAD = 2
+
+# [ours] How often the pool's result loop looks for a held SIGINT/SIGTERM, s.
+SIGNAL_POLL_S = 0.1
 
 _worker = threading.local()
 
@@ -159,6 +163,56 @@ class InProcess:
             yield self._task(experiment, trial)
 
 
+class _HeldSignals:
+    """SIGINT and SIGTERM, held while a pool's results are awaited and acted
+    on where the loop holds no lock.
+
+    Python runs a signal's handler in the main thread between two bytecodes.
+    An exception raised there inside `concurrent.futures.wait` can leave a
+    future's lock taken (between the locks `wait` takes one by one); the
+    pool's result thread then blocks on that future for ever and the
+    interrupted run never exits. Here the handlers only note the signal;
+    `check()` then calls the handler that was in place before, which raises
+    (Interrupted, KeyboardInterrupt) or ends the process as it would have.
+    Outside the main thread (signals cannot be handled there) it holds nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self._held: list[int] = []
+        self._previous: dict = {}
+
+    def __enter__(self) -> _HeldSignals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in self.SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._hold)
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self._restore()
+
+    def _hold(self, signum, frame) -> None:
+        self._held.append(signum)
+
+    def _restore(self) -> None:
+        while self._previous:
+            signum, handler = self._previous.popitem()
+            signal.signal(signum, handler)
+
+    def check(self) -> None:
+        """Acts on the first signal held, as its earlier handler would."""
+        if not self._held:
+            return
+        signum = self._held[0]
+        handler = self._previous.get(signum, signal.SIG_DFL)
+        self._restore()
+        if callable(handler):
+            handler(signum, None)
+        elif handler == signal.SIG_DFL:
+            signal.raise_signal(signum)  # The default action: end the process.
+
+
 class LocalPool:
     """Runs the jobs on `workers` spawned worker processes (pebble.ProcessPool).
 
@@ -224,24 +278,29 @@ class LocalPool:
     def results(self, jobs: Iterable[Job]) -> Iterator[dict]:
         """Yields each job's result as it finishes (in any order)."""
         owned = self._pool is None
-        self.start()
-        running = {self._schedule(tuple(job)): tuple(job) for job in jobs}
+        running: dict = {}
         tries: collections.Counter = collections.Counter()
         try:
-            while running:
-                done, _ = futures.wait(running, return_when=futures.FIRST_COMPLETED)
-                for future in done:
-                    job = running.pop(future)
-                    try:
-                        result = future.result()
-                    except pebble.ProcessExpired as error:
-                        result = self._expired(job, error, tries, running)
-                    except Exception as error:  # The task could not be sent or run.
-                        result = self._task.lost(
-                            *job, f"its worker failed: {type(error).__name__}: "
-                                  f"{one_line(error)}")
-                    if result is not None:
-                        yield result
+            with _HeldSignals() as signals:
+                self.start()
+                running.update((self._schedule(tuple(job)), tuple(job)) for job in jobs)
+                while running:
+                    done, _ = futures.wait(running, timeout=SIGNAL_POLL_S,
+                                           return_when=futures.FIRST_COMPLETED)
+                    signals.check()
+                    for future in done:
+                        job = running.pop(future)
+                        try:
+                            result = future.result()
+                        except pebble.ProcessExpired as error:
+                            result = self._expired(job, error, tries, running)
+                        except Exception as error:  # The task could not be sent or run.
+                            result = self._task.lost(
+                                *job, f"its worker failed: {type(error).__name__}: "
+                                      f"{one_line(error)}")
+                        if result is not None:
+                            yield result
+                signals.check()  # One that came while the last result was taken.
         finally:
             for future in running:
                 future.cancel()
