@@ -338,6 +338,9 @@ def test_resume_keeps_finished_trials_and_gives_the_same_files(tmp_path, capsys)
     assert not set(stopping.calls) & set(resuming.calls)
     for name in ("probes.csv", "trials.csv"):
         assert (out_dir / name).read_bytes() == (tmp_path / "one" / name).read_bytes()
+    # The report's wall time is the resumed session's, and says so.
+    assert "this session, resumed with 4 of 9 trials done" in (out_dir / "report.md").read_text()
+    assert "resumed with" not in (tmp_path / "one" / "report.md").read_text()
 
 
 def test_the_viewer_options_choose_the_runner_factory():

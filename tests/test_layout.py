@@ -14,10 +14,6 @@ PACKAGE = ROOT / "drake_wbgrasp"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 80
 
-# Temporary: files the lead is restructuring, over the limits today. The lead
-# removes each entry as its file comes within them (the last test below fails
-# for an entry no longer needed).
-
 
 def modules() -> dict[str, Path]:
     """Dotted module name -> file, for every module of the package."""

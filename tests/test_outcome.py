@@ -104,3 +104,38 @@ def test_a_hull_qhull_cannot_build_gives_nan_not_a_failed_trial(monkeypatch):
     assert all(math.isnan(result[key]) for key in ("force_closure", "epsilon_l1",
                                                    "epsilon_linf_true"))
     assert math.isfinite(result["sensing_position_error_m"])
+
+
+def _trial(experiment, force, slip, hold_status="ok", status="ok"):
+    return {"experiment": experiment, "status": status, "hold_status": hold_status,
+            "last_net_force": str(force), "last_net_moment": str(0.1 * force),
+            "epsilon_l1": str(1.0 / force), "epsilon_linf": "nan",
+            "max_hold_force_min_n": str(slip)}
+
+
+def test_hold_predictors_rank_each_measure_against_the_least_slip_force():
+    """Slip force falling with the net force: rho -1 for force and moment,
+    +1 for eps L1 = 1 / force; a failed trial, a failed hold test, an
+    experiment that did not run and a NaN measure are left out."""
+    from drake_wbgrasp.experiments.outcomes import hold_predictors, predictor_lines
+
+    rows = [_trial("palmar", 1.0, 30.0), _trial("thumb-fingers", 2.0, 20.0),
+            _trial("palmar", 3.0, 10.0), _trial("palmar", 4.0, 5.0),
+            _trial("palmar", 0.5, 1.0, hold_status="failed"),
+            _trial("palmar", 0.5, 1.0, status="failed"),
+            _trial("proximal-distal", 0.5, 1.0)]
+    got = hold_predictors(rows, ["palmar", "thumb-fingers"])
+    assert got["last_net_force"] == {"rho": pytest.approx(-1.0), "n": 4}
+    assert got["last_net_moment"]["rho"] == pytest.approx(-1.0)
+    assert got["epsilon_l1"]["rho"] == pytest.approx(1.0)
+    assert got["epsilon_linf"]["n"] == 0 and math.isnan(got["epsilon_linf"]["rho"])
+    # The report's table names each measure with its rho.
+    lines = predictor_lines(got)
+    assert "| final net force | -1 | 4 |" in lines
+    # Fewer than three trials, or a constant slip force, give no rho.
+    assert math.isnan(hold_predictors(rows[:2], ["palmar", "thumb-fingers"])
+                      ["last_net_force"]["rho"])
+    flat = [_trial("palmar", f, 7.0) for f in (1.0, 2.0, 3.0)]
+    assert math.isnan(hold_predictors(flat, ["palmar"])["last_net_force"]["rho"])
+    # No hold test: no table.
+    assert hold_predictors(rows, []) == {} and predictor_lines({}) == []

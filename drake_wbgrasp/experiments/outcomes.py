@@ -116,13 +116,48 @@ def outcome_summary(trial_rows: Iterable[Mapping], experiment: str) -> dict:
     return summary
 
 
+#: The final grasp's measures whose rank correlation with the hold test's
+#: least slip force the report gives: the paper's (net force and moment of
+#: the last probe) and the grasp-quality ones (sensed).
+HOLD_PREDICTORS = (("last_net_force", "final net force"),
+                   ("last_net_moment", "final net moment"),
+                   ("epsilon_l1", "eps L1 (sensed)"),
+                   ("epsilon_linf", "eps Linf (sensed)"))
+
+
+def hold_predictors(trial_rows: Iterable[Mapping], experiments: Sequence[str]) -> dict:
+    """How well each measure of HOLD_PREDICTORS predicts holding: Spearman's
+    rank correlation with the least slip force (`max_hold_force_min_n`) over
+    the successful trials of the experiments that ran whose hold test
+    succeeded, all experiments together. {column: {"rho", "n"}}; rho is NaN
+    with fewer than 3 trials or a constant column; {} if no hold test ran."""
+    from scipy.stats import spearmanr
+
+    ok = [row for row in trial_rows if row["experiment"] in experiments
+          and row["status"] == "ok" and row.get("hold_status") == "ok"]
+    if not ok:
+        return {}
+    result = {}
+    for key, _ in HOLD_PREDICTORS:
+        pairs = [(to_float(row.get(key)), to_float(row.get("max_hold_force_min_n")))
+                 for row in ok]
+        pairs = [(x, y) for x, y in pairs if math.isfinite(x) and math.isfinite(y)]
+        rho = math.nan
+        if len(pairs) >= 3 and len({x for x, _ in pairs}) > 1 and len({y for _, y in pairs}) > 1:
+            rho = float(spearmanr(*zip(*pairs, strict=True)).statistic)
+        result[key] = {"rho": rho, "n": len(pairs)}
+    return result
+
+
 def summaries(rows: Sequence[Mapping], trial_rows: Sequence[Mapping],
               experiments: Sequence[str]) -> dict:
     """{"search": {experiment: search_summary}, "grasps": {experiment:
-    outcome_summary}} for the experiments that ran."""
+    outcome_summary}, "hold_predictors": hold_predictors} for the
+    experiments that ran."""
     ran = [name for name in EXPERIMENTS if name in experiments]
     return {"search": {name: search_summary(rows, name) for name in ran},
-            "grasps": {name: outcome_summary(trial_rows, name) for name in ran}}
+            "grasps": {name: outcome_summary(trial_rows, name) for name in ran},
+            "hold_predictors": hold_predictors(trial_rows, ran)}
 
 
 def _n(value, digits: int = 3) -> str:
@@ -205,6 +240,20 @@ def hold_lines(summary: Mapping) -> list[str]:
                      f"{_n(g['hold_directions_median'])} | "
                      f"{_n(g['slip_force_min_median_n'])} | "
                      f"{_n(g['slip_force_median_median_n'])} | {g['hold_failed']} |")
+    return [*lines, *predictor_lines(summary.get("hold_predictors", {}))]
+
+
+def predictor_lines(predictors: Mapping) -> list[str]:
+    """The table of `hold_predictors` in report.md (none if it is empty)."""
+    lines = []
+    if predictors:
+        lines += ["", "How well each measure of the final grasp predicts holding: Spearman's "
+                  "rank correlation with the least slip force, over the trials whose hold "
+                  "test succeeded, all experiments together (a smaller net force or moment "
+                  "should mean a larger slip force: a negative rho; a larger eps: positive).",
+                  "", "| measure | rho | trials |", "|---|---|---|"]
+        lines += [f"| {label} | {_n(predictors[key]['rho'])} | {predictors[key]['n']} |"
+                  for key, label in HOLD_PREDICTORS if key in predictors]
     return lines
 
 

@@ -89,6 +89,7 @@ def build_summary(
     scenario: Mapping,
     figures: Sequence[str],
     wall_s: float | None = None,
+    resumed_trials: int = 0,
     physics_limits: Mapping[str, str] | None = None,
 ) -> dict:
     """Gathers every number that report.md shows.
@@ -102,7 +103,9 @@ def build_summary(
         scenario: the run's headline settings: seed, trials, probes,
             switch_probe, object (its description, `objects.describe`).
         figures: figure file names written.
-        wall_s: the run's wall-clock time, s.
+        wall_s: the run's wall-clock time, s (of this session, if resumed).
+        resumed_trials: how many trials were already done when this session
+            began (a resumed run), 0 for a run from the start.
         physics_limits: words on the bound each physics check enforces, by key
             (see physics_summary).
 
@@ -137,6 +140,7 @@ def build_summary(
         "trials_failed": len(failed_trials),
         "failed_trials": failed_trials,
         "wall_s": wall_s,
+        "resumed_trials": resumed_trials,
         "trial_wall_s_total": float(np.nansum(trial_wall)) if trial_wall else 0.0,
         "claims": [dict(claim) for claim in claims],
         "physics": physics_summary(trial_rows, physics_keys, physics_limits),
@@ -203,7 +207,10 @@ def _heading_lines(summary: Mapping) -> list[str]:
         f"- trials: {summary['trials_total']}, failed: {summary['trials_failed']}",
     ]
     if summary.get("wall_s") is not None:
-        lines.append(f"- wall time {summary['wall_s']:.1f} s (trials' own: "
+        resumed = summary.get("resumed_trials") or 0
+        session = (f"this session, resumed with {resumed} of {summary['trials_total']} "
+                   "trials done; " if resumed else "")
+        lines.append(f"- wall time {summary['wall_s']:.1f} s ({session}trials' own: "
                      f"{summary['trial_wall_s_total']:.1f} s)")
     return lines
 

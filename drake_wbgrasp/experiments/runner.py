@@ -368,7 +368,7 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
                   "probes": probes, "switch_probe": switch_probe,
                   "object": headline},
         figures=figures, wall_s=time.monotonic() - start,
-        physics_limits=physics_limits(plan.scenario))
+        resumed_trials=len(plan.finished), physics_limits=physics_limits(plan.scenario))
     write_summary(out_dir / "summary.json", summary)
     write_report(out_dir / "report.md", summary=summary, scenario_yaml=plan.scenario_yaml)
     holds = " ".join(f"{claim['id']}={_holds_word(claim['holds'])}" for claim in claims)
