@@ -13,13 +13,14 @@ import argparse
 import csv
 from pathlib import Path
 
-#: (column of sweep.csv, heading, digits) of each claim's number.
-CLAIM_NUMBERS = (("C1_fraction", "C1 share < 1.5 N", 2),
-                 ("C2_relative_reduction", "C2 reduction", 2),
-                 ("C3_ratio", "C3 ratio", 2),
-                 ("C4_n_stuck", "C4 stuck", 0),
-                 ("C5_moment_ratio", "C5 moment ratio", 2),
-                 ("C6_force_ratio", "C6 force ratio", 2))
+#: (columns of sweep.csv, heading, digits) of each claim's numbers; a claim
+#: with two parts shows both (C5, C6: force ratio / moment ratio).
+CLAIM_NUMBERS = ((("C1_fraction",), "C1 share < 1.5 N", 2),
+                 (("C2_relative_reduction",), "C2 reduction", 2),
+                 (("C3_ratio",), "C3 ratio", 2),
+                 (("C4_n_stuck",), "C4 stuck", 0),
+                 (("C5_force_ratio", "C5_moment_ratio"), "C5 force / moment ratio", 2),
+                 (("C6_force_ratio", "C6_moment_ratio"), "C6 force / moment ratio", 2))
 FIXED = {"point", "folder", "wall_s", "trial_wall_s", "trials", "trials_failed",
          "max_penetration_m", "min_joint_limit_margin_rad"}
 
@@ -49,9 +50,9 @@ def main() -> None:
     for folder in folders:
         with open(Path(folder) / "sweep.csv", newline="") as file:
             for row in csv.DictReader(file):
-                claims = [f"{_number(row.get(col, ''), d)} "
-                          f"{'✓' if row.get(col[:2] + '_verdict') == 'holds' else '✗'}"
-                          for col, _, d in CLAIM_NUMBERS]
+                claims = [" / ".join(_number(row.get(col, ""), d) for col in cols)
+                          + f" {'✓' if row.get(cols[0][:2] + '_verdict') == 'holds' else '✗'}"
+                          for cols, _, d in CLAIM_NUMBERS]
                 complete = " / ".join(_number(row.get(f"complete_{e}", ""), 3)
                                       for e in ("palmar", "thumb-fingers", "proximal-distal"))
                 print(f"| {_factor(row)} | " + " | ".join(claims) + f" | {complete} | "

@@ -10,7 +10,7 @@ plant_config:
   contact_surface_representation: polygon
   adjacent_bodies_collision_filters: true
 model_url: package://drake_wbgrasp/sdf/hand_arm.sdf
-cylinder:
+object:
   radius: 0.04
   length: 0.3
   position: [0.0, 0.0, 0.0]
@@ -27,8 +27,10 @@ controller:
   period: 0.01
   contact_force_threshold: 0.05
   step_size: 0.01
-  max_step: 0.01
   assumed_radius: 0.05
+  backtrack_shrink: 0.5
+  min_step_scale: 0.125
+  max_reacquire: 2
   lift_distance: 0.006
   finger_lift: 1.5
   palm_speed: 0.04
@@ -52,6 +54,7 @@ controller:
   finger_open_speed: 12.0
   finger_open_margin: 0.05
   finger_open_ramp_time: 0.015
+  assume_convex: true
 opposition_spaces:
 - name: palmar
   virtual_fingers:
@@ -61,6 +64,7 @@ opposition_spaces:
     regions: [palm_finger_base]
   move_arm: true
   move_hand: false
+  regrasp_noise: 0.018
 - name: thumb_fingers
   virtual_fingers:
   - name: thumb
@@ -69,6 +73,7 @@ opposition_spaces:
     regions: [palm_finger_base, index_distal, middle_distal, ring_distal, little_distal]
   move_arm: true
   move_hand: true
+  regrasp_noise: 0.34
 experiment:
   trials: 40
   probes: 40
@@ -76,3 +81,14 @@ experiment:
 max_penetration: 0.003
 metric_regions: [palm_thumb_base, palm_finger_base, thumb_distal, index_distal, middle_distal,
   ring_distal, little_distal]
+hold_test:
+  enabled: true
+  mass_kg: 0.5
+  squeeze_rad: 0.1
+  settle_s: 0.2
+  duration_s: 1.0
+  max_translation_m: 0.005
+  max_rotation_deg: 5.0
+  ramp_rate_n_per_s: 20.0
+  max_force_n: 40.0
+  max_penetration_m: 0.005

@@ -25,8 +25,7 @@ robot_start:
 controller:
   period: 0.01
   contact_force_threshold: 0.05
-  step_size: 0.25
-  max_step: 0.025
+  step_size: 0.01
   assumed_radius: 0.05
   backtrack_shrink: 0.5
   min_step_scale: 0.125
@@ -64,7 +63,7 @@ opposition_spaces:
     regions: [palm_finger_base]
   move_arm: true
   move_hand: false
-  regrasp_noise: 0.033
+  regrasp_noise: 0.018
 - name: thumb_fingers
   virtual_fingers:
   - name: thumb
@@ -73,7 +72,7 @@ opposition_spaces:
     regions: [palm_finger_base, index_distal, middle_distal, ring_distal, little_distal]
   move_arm: true
   move_hand: true
-  regrasp_noise: 0.38
+  regrasp_noise: 0.34
 experiment:
   trials: 20
   probes: 20

@@ -1,0 +1,287 @@
+"""Measures what each displacement (DISPLACE phase) commands and what it executes.
+
+A regrasp step asks the contact that moves most to move `controller.step_size`
+(docs/method.md); the displacement is a resolved-rate motion that ends when it
+stalls, reaches motion_tolerance, runs into the object or times out
+(drake_wbgrasp/phases.py, `Phases.displace`). This runs one trial per
+(experiment, step size) in this process and, for that run only, wraps
+`Phases.displace` and the helpers it calls (`HandKinematics.resolved_rate`,
+`Phases._stalled`, `Phases.collided`, `SpeedLaws.open_step`) to record, per
+displacement phase:
+
+  - commanded: the distance from the point that moves most (the target point
+    with the largest commanded displacement) at the configuration commanded
+    on the phase's first tick to its target;
+  - executed: how far the plant moved that point from the phase's first tick
+    to its last (measured positions, in a context of the tool's own);
+  - the palm origin's motion over the same ticks, and the phase's duration;
+  - why the phase ended: collided (a region pressed harder than GUARD_FORCE),
+    reached motion_tolerance, stalled (joint speed: the joints' command moved
+    slower than STALL_JOINT_SPEED), stalled (progress: the largest point error
+    did not shrink by STALL_PROGRESS in STALL_TIME), or max_phase_time, in
+    that order when several hold on the last tick.
+
+The originals are put back after each run. To run it (a few minutes):
+
+    python tools/measure_displacements.py --experiments palmar,thumb-fingers \
+        --steps 0.005,0.01,0.02 --json /tmp/displacements.json
+
+It prints a markdown table with one row per (experiment, step size) over the
+phases that had targets: their number, medians of the commanded and executed
+motion (mm) and of the palm origin's motion (mm), the duration (s) and the
+count of each end reason. Phases with no targets (a re-acquisition or a hold)
+are left out and counted in the notes under the table.
+"""
+
+import argparse
+import collections
+import contextlib
+import json
+
+import numpy as np
+
+from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.hand_model import HandKinematics
+from drake_wbgrasp.phases import STALL_JOINT_SPEED, STALL_TIME, Phases
+from drake_wbgrasp.probe import Mode
+from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.speed_laws import SpeedLaws
+from drake_wbgrasp.trial import TrialRunner
+
+#: The methods wrapped while a run is recorded, as (class, name).
+WRAPPED = ((Phases, "displace"), (Phases, "_stalled"), (Phases, "collided"),
+           (HandKinematics, "resolved_rate"), (SpeedLaws, "open_step"))
+#: The end reasons of a phase with targets, in the table's order.
+REASONS = ("stalled (progress)", "stalled (joint speed)", "reached motion_tolerance",
+           "collided", "max_phase_time", "unknown")
+COLUMNS = ("experiment", "step m", "n", "median commanded mm",
+           "median executed mm (min-max)", "median palm origin mm",
+           "median duration s (max)", "end reasons")
+
+
+class DisplaceRecorder:
+    """Records every displacement phase of the trials run inside `installed`."""
+
+    def __init__(self):
+        self.phases: list[dict] = []
+        self._phase: dict | None = None
+        self._tick: dict = {}
+        self._on = False
+        self._contexts: dict = {}
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Wraps the methods of WRAPPED in this process; puts them back on exit."""
+        originals = {name: vars(cls)[name] for cls, name in WRAPPED}
+        wrappers = self._wrappers(originals)
+        try:
+            for cls, name in WRAPPED:
+                setattr(cls, name, wrappers[name])
+            yield self
+        finally:
+            for cls, name in WRAPPED:
+                setattr(cls, name, originals[name])
+            self._phase, self._on = None, False
+
+    def _wrappers(self, originals: dict) -> dict:
+        def resolved_rate(hk, *args, **kwargs):
+            out = originals["resolved_rate"](hk, *args, **kwargs)
+            if self._on:
+                self._tick.update(worst=float(out[1]), speed=float(out[2]))
+            return out
+
+        def stalled(phases, tick, s, worst, speed):
+            out = originals["_stalled"](phases, tick, s, worst, speed)
+            if self._on:
+                self._tick.update(stalled=bool(out[0]), by_speed=bool(speed < STALL_JOINT_SPEED),
+                                  by_progress=bool(tick.time - out[2] >= STALL_TIME))
+            return out
+
+        def collided(phases, tick):
+            out = originals["collided"](phases, tick)
+            if self._on:
+                self._tick.update(collided=bool(out), max_force=float(np.max(tick.force)))
+            return out
+
+        def open_step(laws, s, qa):
+            out = originals["open_step"](laws, s, qa)
+            if self._on:
+                self._tick["hand_done"] = bool(out[1])
+            return out
+
+        def displace(phases, tick, s):
+            if self._phase is None or self._phase["phase_start"] != s.phase_start:
+                self._begin(phases.hk, tick, s)
+            self._tick.clear()
+            self._on = True
+            try:
+                new = originals["displace"](phases, tick, s)
+            finally:
+                self._on = False
+            self._phase["ticks"] += 1
+            if new.mode != Mode.DISPLACE:
+                self.phases.append(self._finish(phases, tick))
+                self._phase = None
+            return new
+
+        return {"displace": displace, "_stalled": stalled, "collided": collided,
+                "resolved_rate": resolved_rate, "open_step": open_step}
+
+    def _at(self, hk: HandKinematics, q: np.ndarray, targets) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) the target points and (3,) the palm origin in the world at
+        robot positions q, in a context of the recorder's own (the
+        controller's scratch context is left alone), m."""
+        context = self._contexts.get(hk)
+        if context is None:
+            context = self._contexts[hk] = hk.plant.CreateDefaultContext()
+        hk.plant.SetPositions(context, hk.kin.robot, q)
+        points = [hk.frame(t.body_index).CalcPoseInWorld(context).multiply(t.p_BQ)
+                  for t in targets]
+        palm = hk.frame(hk.hand.palm_body_index).CalcPoseInWorld(context).translation()
+        return np.array(points, dtype=float).reshape(-1, 3), np.array(palm, dtype=float)
+
+    def _begin(self, hk: HandKinematics, tick, s) -> None:
+        targets = tuple(s.targets)
+        p_command, _ = self._at(hk, hk.kin.full_positions(s.qa_command), targets)
+        p_measured, palm = self._at(hk, tick.q, targets)
+        if not targets:
+            kind = "empty"
+        elif s.decision == "backtrack":
+            kind = "after_return"  # the step taken again after RETURN_TO_BEST
+        else:
+            kind = "step"
+        self._phase = dict(
+            phase_start=s.phase_start, kind=kind, decision=s.decision,
+            probes_done=int(s.probes_done), targets=targets,
+            goal=np.array([t.p_WQ_target for t in targets], dtype=float).reshape(-1, 3),
+            p_command=p_command, p_measured=p_measured, palm=palm, ticks=0)
+
+    def _finish(self, phases: Phases, tick) -> dict:
+        phase, last = self._phase, self._tick
+        targets = phase["targets"]
+        p_end, palm_end = self._at(phases.hk, tick.q, targets)
+        elapsed = float(tick.time - phase["phase_start"])
+        record = dict(
+            kind=phase["kind"], decision=phase["decision"], probes_done=phase["probes_done"],
+            regions=[t.region for t in targets], start_s=float(phase["phase_start"]),
+            end_s=float(tick.time), duration_s=elapsed, ticks=phase["ticks"],
+            reason=end_reason(bool(targets), last, elapsed, phases.config),
+            worst_end_m=last.get("worst", 0.0), max_force_end_n=last.get("max_force", 0.0),
+            palm_moved_m=float(np.linalg.norm(palm_end - phase["palm"])))
+        if targets:
+            commanded = np.linalg.norm(phase["goal"] - phase["p_command"], axis=1)
+            i = int(np.argmax(commanded))
+            record.update(
+                commanded_m=float(commanded[i]),
+                executed_m=float(np.linalg.norm(p_end[i] - phase["p_measured"][i])),
+                remaining_m=float(np.linalg.norm(phase["goal"][i] - p_end[i])))
+        return record
+
+
+def end_reason(has_targets: bool, last: dict, elapsed: float, config) -> str:
+    """Why a displacement ended, from its last tick's values (see the module's
+    docstring for the order)."""
+    if not has_targets:
+        return "no targets"
+    if last.get("collided", False):
+        return "collided"
+    reached = last.get("worst", float("inf")) < config.motion_tolerance
+    if (reached or last.get("stalled", False)) and last.get("hand_done", True):
+        if reached:
+            return "reached motion_tolerance"
+        return "stalled (joint speed)" if last.get("by_speed") else "stalled (progress)"
+    if elapsed >= config.max_phase_time:
+        return "max_phase_time"
+    return "unknown"
+
+
+def run_one(experiment: str, step: float, *, trial: int, probes: int, seed: int) -> dict:
+    """One trial of `experiment` at step size `step`, its displacements recorded."""
+    text = (f"seed: {seed}\nexperiment: {{probes: {probes}}}\n"
+            f"controller: {{step_size: {step}}}\n")
+    runner = TrialRunner(load_scenario(text=text))
+    recorder = DisplaceRecorder()
+    with recorder.installed():
+        result = runner.run(experiment, trial)
+    return dict(experiment=experiment, step_size=step, trial=trial, probes=probes, seed=seed,
+                status=result.status, message=result.message, wall_s=result.wall_s,
+                phases=recorder.phases)
+
+
+def table_row(run: dict) -> str:
+    """The run's markdown row over its phases with targets."""
+    moving = [p for p in run["phases"] if p["kind"] != "empty"]
+    cells = [run["experiment"], f"{run['step_size']:g}", str(len(moving))]
+    if not moving:
+        return "| " + " | ".join(cells + ["-"] * (len(COLUMNS) - len(cells))) + " |"
+    mm = {key: 1e3 * np.array([p[key] for p in moving])
+          for key in ("commanded_m", "executed_m", "palm_moved_m")}
+    duration = np.array([p["duration_s"] for p in moving])
+    reasons = collections.Counter(p["reason"] for p in moving)
+    executed = mm["executed_m"]
+    cells += [f"{np.median(mm['commanded_m']):.2f}",
+              f"{np.median(executed):.2f} ({executed.min():.2f}-{executed.max():.2f})",
+              f"{np.median(mm['palm_moved_m']):.2f}",
+              f"{np.median(duration):.3f} ({duration.max():.3f})",
+              ", ".join(f"{reason} {reasons[reason]}" for reason in REASONS if reasons[reason])]
+    return "| " + " | ".join(cells) + " |"
+
+
+def notes(run: dict) -> list[str]:
+    """What the row leaves out: a failed trial, phases with no targets, steps
+    taken again after a backtrack."""
+    name = f"{run['experiment']} at {run['step_size']:g} m"
+    lines = []
+    if run["status"] != "ok":
+        lines.append(f"{name}: trial {run['status']}: {run['message']}")
+    empty = [p for p in run["phases"] if p["kind"] == "empty"]
+    if empty:
+        durations = ", ".join(f"{p['duration_s']:.3f}" for p in empty)
+        lines.append(f"{name}: {len(empty)} phases with no targets, not counted "
+                     f"(durations {durations} s)")
+    again = [p for p in run["phases"] if p["kind"] == "after_return"]
+    if again:
+        commanded = ", ".join(f"{1e3 * p['commanded_m']:.2f}" for p in again)
+        lines.append(f"{name}: {len(again)} counted are the step taken again after a "
+                     f"backtrack (commanded {commanded} mm)")
+    return lines
+
+
+def _list(kind, text: str) -> list:
+    return [kind(item) for item in text.split(",") if item.strip()]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--experiments", default="palmar,thumb-fingers",
+                        help="comma-separated experiments (default palmar,thumb-fingers)")
+    parser.add_argument("--steps", default="0.005,0.01,0.02",
+                        help="comma-separated controller.step_size values, m")
+    parser.add_argument("--trial", type=int, default=0, help="the trial's index")
+    parser.add_argument("--probes", type=int, default=8, help="experiment.probes")
+    parser.add_argument("--seed", type=int, default=0, help="the scenario's seed")
+    parser.add_argument("--json", metavar="OUT", help="also write every phase's record here")
+    args = parser.parse_args()
+    experiments, steps = _list(str.strip, args.experiments), _list(float, args.steps)
+    unknown = sorted(set(experiments) - set(EXPERIMENTS))
+    if unknown:
+        parser.error(f"--experiments: unknown {', '.join(unknown)}; one of {EXPERIMENTS}")
+    print("| " + " | ".join(COLUMNS) + " |")
+    print("|" + "---|" * len(COLUMNS), flush=True)
+    runs = []
+    for experiment in experiments:
+        for step in steps:
+            runs.append(run_one(experiment, step, trial=args.trial, probes=args.probes,
+                                seed=args.seed))
+            print(table_row(runs[-1]), flush=True)
+            if args.json:
+                with open(args.json, "w") as file:
+                    json.dump(runs, file, indent=1)
+    lines = [line for run in runs for line in notes(run)]
+    if lines:
+        print()
+        print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
