@@ -20,7 +20,7 @@ def damped_least_squares(jacobian: np.ndarray, task_rate: np.ndarray,
                          damping: float) -> np.ndarray:
     """q_dot = J^T (J J^T + lambda^2 I)^-1 x_dot.
 
-    [ours, DESIGN.md section 2.5] Damped least squares instead of the paper's
+    [ours, docs/method.md "A probe, phase by phase"] Damped least squares instead of the paper's
     plain pseudoinverse, so that near singularities (a rigid palm asked to
     move two contacts apart) the rates stay bounded; a quarter of pinv's cost.
     """

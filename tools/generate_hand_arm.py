@@ -25,8 +25,8 @@ from pathlib import Path
 OUT = Path(__file__).resolve().parent.parent / "models" / "sdf" / "hand_arm.sdf"
 
 # [ours] Contact parameters of every tactile region (compliant hydroelastic).
-# DESIGN.md section 4 measured 5 MPa boxes as cheap and stable; a softer
-# 1 MPa skin let a box corner sink 3.6 mm into the cylinder at under 1 N;
+# 5 MPa boxes were measured cheap and stable (docs/tuning.md, first release); a
+# softer 1 MPa skin let a box corner sink 3.6 mm into the cylinder at under 1 N;
 # mu = 1 is a rubber-like pad.
 HYDROELASTIC_MODULUS = 5.0e6  # Pa
 HUNT_CROSSLEY_DISSIPATION = 5.0  # s/m
@@ -143,7 +143,7 @@ def joint(name, parent, child, axis, lower, upper, *, effort, p=0.0, d=0.0,
 
 
 # Arm PD gains [ours]: with the robot's gravity off (it is as if
-# gravity-compensated, DESIGN.md section 4) the arm only has to track the
+# gravity-compensated, docs/method.md "The simulation around it") the arm only has to track the
 # controller's desired state; 1500 N*m/rad keeps the palm within a millimetre
 # of its command under light contact.
 ARM_P, ARM_D, ARM_EFFORT = 1500.0, 150.0, 200.0
@@ -321,7 +321,7 @@ def hand() -> str:
 
 def _phalanges(name, parent, offset_x, *, lengths, flex_axis, middle_driver, distal_mimic,
                base=None) -> str:
-    widths = (0.020, 0.017, 0.013)  # proximal .020, distal .013 [DESIGN]; middle between
+    widths = (0.020, 0.017, 0.013)  # proximal .020, distal .013 (models/sdf/README.md); middle between
     masses = (0.040, 0.020, 0.010)
     text = ""
     pose = (offset_x, 0, 0, 0, 0, 0) if base is None else (*base, 0, 0, 0)
@@ -354,11 +354,11 @@ def _thumb() -> str:
 
     [ours] At q = 0 the thumb lies in the palm plane pointing along -y (out of
     the radial edge). The yoke turns it about the palm normal toward the
-    wrist (negative; DESIGN's "yoke/roll" range -1.05..0.09); flexion, about
+    wrist (negative; the range -1.05..0.09 of GraspIt's thumb joint 0, models/sdf/README.md); flexion, about
     the link's -x, curls it toward the palm side. Yoked toward the wrist and
     flexed, it wraps the near side of an object lying across the palm while
     the fingers wrap the far side: thumb-fingers opposition. The base is
-    moved from DESIGN's (0.046, -0.027) to the palm's radial edge
+    moved from an earlier (0.046, -0.027) to the palm's radial edge
     (0.046, -0.040) so that the thumb does not pass through the thenar pad.
     """
     text = link("thumb_yoke_link", "palm", (0.046, -0.040, FINGER_AXIS_Z, 0, 0, 0), 0.02,
