@@ -115,9 +115,10 @@ def _trial(experiment, force, slip, hold_status="ok", status="ok"):
 
 def test_hold_predictors_rank_each_measure_against_the_least_slip_force():
     """Slip force falling with the net force: rho -1 for force and moment,
-    +1 for eps L1 = 1 / force; a failed trial, a failed hold test, an
-    experiment that did not run and a NaN measure are left out."""
-    from drake_wbgrasp.experiments.outcomes import hold_predictors, predictor_lines
+    +1 for eps L1 = 1 / force, pooled and per experiment; a failed trial, a
+    failed hold test, an experiment that did not run and a NaN measure are
+    left out."""
+    from drake_wbgrasp.experiments.outcomes import POOLED, hold_predictors, predictor_lines
 
     rows = [_trial("palmar", 1.0, 30.0), _trial("thumb-fingers", 2.0, 20.0),
             _trial("palmar", 3.0, 10.0), _trial("palmar", 4.0, 5.0),
@@ -125,17 +126,20 @@ def test_hold_predictors_rank_each_measure_against_the_least_slip_force():
             _trial("palmar", 0.5, 1.0, status="failed"),
             _trial("proximal-distal", 0.5, 1.0)]
     got = hold_predictors(rows, ["palmar", "thumb-fingers"])
-    assert got["last_net_force"] == {"rho": pytest.approx(-1.0), "n": 4}
-    assert got["last_net_moment"]["rho"] == pytest.approx(-1.0)
-    assert got["epsilon_l1"]["rho"] == pytest.approx(1.0)
-    assert got["epsilon_linf"]["n"] == 0 and math.isnan(got["epsilon_linf"]["rho"])
-    # The report's table names each measure with its rho.
+    assert list(got) == [POOLED, "palmar", "thumb-fingers"]
+    pooled = got[POOLED]
+    assert pooled["last_net_force"] == {"rho": pytest.approx(-1.0), "n": 4}
+    assert pooled["last_net_moment"]["rho"] == pytest.approx(-1.0)
+    assert pooled["epsilon_l1"]["rho"] == pytest.approx(1.0)
+    assert pooled["epsilon_linf"]["n"] == 0 and math.isnan(pooled["epsilon_linf"]["rho"])
+    assert got["palmar"]["last_net_force"] == {"rho": pytest.approx(-1.0), "n": 3}
+    # One thumb-fingers trial: too few for a rho.
+    assert got["thumb-fingers"]["last_net_force"]["n"] == 1
+    assert math.isnan(got["thumb-fingers"]["last_net_force"]["rho"])
+    # The report's table: a row per measure, a column per group.
     lines = predictor_lines(got)
-    assert "| final net force | -1 | 4 |" in lines
-    # Fewer than three trials, or a constant slip force, give no rho.
-    assert math.isnan(hold_predictors(rows[:2], ["palmar", "thumb-fingers"])
-                      ["last_net_force"]["rho"])
+    assert "| final net force | -1 (4) | -1 (3) | n/a (1) |" in lines
+    # A constant slip force gives no rho; no hold test, no table.
     flat = [_trial("palmar", f, 7.0) for f in (1.0, 2.0, 3.0)]
-    assert math.isnan(hold_predictors(flat, ["palmar"])["last_net_force"]["rho"])
-    # No hold test: no table.
+    assert math.isnan(hold_predictors(flat, ["palmar"])[POOLED]["last_net_force"]["rho"])
     assert hold_predictors(rows, []) == {} and predictor_lines({}) == []

@@ -125,28 +125,41 @@ HOLD_PREDICTORS = (("last_net_force", "final net force"),
                    ("epsilon_linf", "eps Linf (sensed)"))
 
 
-def hold_predictors(trial_rows: Iterable[Mapping], experiments: Sequence[str]) -> dict:
-    """How well each measure of HOLD_PREDICTORS predicts holding: Spearman's
-    rank correlation with the least slip force (`max_hold_force_min_n`) over
-    the successful trials of the experiments that ran whose hold test
-    succeeded, all experiments together. {column: {"rho", "n"}}; rho is NaN
-    with fewer than 3 trials or a constant column; {} if no hold test ran."""
+#: The key of `hold_predictors` for all experiments together.
+POOLED = "all"
+
+
+def _rank_correlations(rows: Sequence[Mapping]) -> dict:
+    """{column: {"rho", "n"}} of HOLD_PREDICTORS against the least slip force
+    over `rows`; rho is NaN with fewer than 3 trials or a constant column."""
     from scipy.stats import spearmanr
 
-    ok = [row for row in trial_rows if row["experiment"] in experiments
-          and row["status"] == "ok" and row.get("hold_status") == "ok"]
-    if not ok:
-        return {}
     result = {}
     for key, _ in HOLD_PREDICTORS:
         pairs = [(to_float(row.get(key)), to_float(row.get("max_hold_force_min_n")))
-                 for row in ok]
+                 for row in rows]
         pairs = [(x, y) for x, y in pairs if math.isfinite(x) and math.isfinite(y)]
         rho = math.nan
         if len(pairs) >= 3 and len({x for x, _ in pairs}) > 1 and len({y for _, y in pairs}) > 1:
             rho = float(spearmanr(*zip(*pairs, strict=True)).statistic)
         result[key] = {"rho": rho, "n": len(pairs)}
     return result
+
+
+def hold_predictors(trial_rows: Iterable[Mapping], experiments: Sequence[str]) -> dict:
+    """How well each measure of HOLD_PREDICTORS predicts holding: Spearman's
+    rank correlation with the least slip force (`max_hold_force_min_n`) over
+    the successful trials whose hold test succeeded, for all the experiments
+    that ran together (POOLED) and for each. {POOLED or experiment: {column:
+    {"rho", "n"}}}; {} if no hold test ran."""
+    ok = [row for row in trial_rows if row["experiment"] in experiments
+          and row["status"] == "ok" and row.get("hold_status") == "ok"]
+    if not ok:
+        return {}
+    groups = {POOLED: ok}
+    groups.update({name: [row for row in ok if row["experiment"] == name]
+                   for name in experiments})
+    return {name: _rank_correlations(rows) for name, rows in groups.items()}
 
 
 def summaries(rows: Sequence[Mapping], trial_rows: Sequence[Mapping],
@@ -245,15 +258,20 @@ def hold_lines(summary: Mapping) -> list[str]:
 
 def predictor_lines(predictors: Mapping) -> list[str]:
     """The table of `hold_predictors` in report.md (none if it is empty)."""
-    lines = []
-    if predictors:
-        lines += ["", "How well each measure of the final grasp predicts holding: Spearman's "
-                  "rank correlation with the least slip force, over the trials whose hold "
-                  "test succeeded, all experiments together (a smaller net force or moment "
-                  "should mean a larger slip force: a negative rho; a larger eps: positive).",
-                  "", "| measure | rho | trials |", "|---|---|---|"]
-        lines += [f"| {label} | {_n(predictors[key]['rho'])} | {predictors[key]['n']} |"
-                  for key, label in HOLD_PREDICTORS if key in predictors]
+    if not predictors:
+        return []
+    groups = list(predictors)
+    lines = ["", "How well each measure of the final grasp predicts holding: Spearman's rank "
+             "correlation with the least slip force (trials whose hold test succeeded), "
+             "all experiments together and each alone; a smaller net force or moment "
+             "should mean a larger slip force (a negative rho), a larger eps a positive "
+             "one.", "",
+             "| measure | " + " | ".join(f"rho, {name} (trials)" for name in groups) + " |",
+             "|---" * (len(groups) + 1) + "|"]
+    for key, label in HOLD_PREDICTORS:
+        cells = [f"{_n(predictors[g][key]['rho'])} ({predictors[g][key]['n']})"
+                 for g in groups]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return lines
 
 
