@@ -11,7 +11,13 @@ in the object frame O unless said:
   - `length_scale`: half its smallest bounding-box extent (a round shape's
     radius), the length torques are divided by in the grasp quality;
   - `nearest_surface(p)`: each point's nearest surface point and the inward
-    normal there (outcome.true_contacts);
+    normal there;
+  - `true_normals(p, n)`: the true inward normal at each sensed point p
+    nearest the sensed normal n (outcome.true_contacts): on a smooth shape
+    the nearest point's; on a box or a mesh the nearest normal of the cone
+    of the faces within NORMAL_TOLERANCE of p (at an edge a contact admits
+    every normal between its faces', and one face's alone is not its
+    normal);
   - `normal_errors_deg(p, n)`: how far each sensed normal n (at sensed
     point p) is from the true surface's inward normal: on a smooth shape
     (cylinder side, sphere, capsule) from the nearest point's; on a box or a
@@ -65,6 +71,22 @@ def angle_to_cone_deg(normal: np.ndarray, generators: np.ndarray) -> float:
     if length < 1e-12:
         return 90.0 + float(np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(normal))))))
     return float(np.degrees(np.arccos(np.clip(normal @ nearest / length, -1.0, 1.0))))
+
+
+def nearest_in_cone(normal: np.ndarray, generators: np.ndarray) -> np.ndarray:
+    """The unit vector of the convex cone spanned by the rows of
+    `generators` nearest `normal` (its projection on the cone, by scipy's
+    non-negative least squares, normalised); the generator nearest it if
+    the projection vanishes (normal pointing away from the whole cone)."""
+    from scipy.optimize import nnls
+
+    generators = np.asarray(generators, dtype=float)
+    weights, _ = nnls(generators.T, np.asarray(normal, dtype=float))
+    nearest = weights @ generators
+    length = float(np.linalg.norm(nearest))
+    if length < 1e-12:
+        return generators[int(np.argmax(generators @ normal))]
+    return nearest / length
 
 
 def box_vertices(half_extents) -> np.ndarray:
@@ -208,6 +230,9 @@ class _Round:
     def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
         return _angles_deg(self.nearest_surface(p_O)[1], n_O)
 
+    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return self.nearest_surface(p_O)[1]
+
 
 class CylinderGeometry(_Round):
     """A cylinder along O's z."""
@@ -347,20 +372,27 @@ class BoxGeometry:
             normals.append(normal)
         return np.array(points), np.array(normals)
 
+    def normal_cone(self, p: np.ndarray) -> np.ndarray:
+        """The inward normals of the faces within NORMAL_TOLERANCE of p (the
+        nearest face's if none is), rows."""
+        faces = []
+        for axis in range(3):
+            for sign in (1.0, -1.0):
+                point = np.clip(p, -self.half, self.half)
+                point[axis] = sign * self.half[axis]  # the face's nearest point
+                if np.linalg.norm(p - point) <= NORMAL_TOLERANCE:
+                    faces.append(-sign * np.eye(3)[axis])
+        if not faces:
+            faces = [self.nearest_surface(p[None, :])[1][0]]
+        return np.array(faces)
+
     def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        errors = []
-        for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O)):
-            faces = []
-            for axis in range(3):
-                for sign in (1.0, -1.0):
-                    point = np.clip(p, -self.half, self.half)
-                    point[axis] = sign * self.half[axis]  # the face's nearest point
-                    if np.linalg.norm(p - point) <= NORMAL_TOLERANCE:
-                        faces.append(-sign * np.eye(3)[axis])
-            if not faces:
-                faces = [self.nearest_surface(p[None, :])[1][0]]
-            errors.append(angle_to_cone_deg(n, np.array(faces)))
-        return np.array(errors)
+        return np.array([angle_to_cone_deg(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
+
+    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return np.array([nearest_in_cone(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
 
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         return box_in_box_depth(X_WO.inverse().multiply(X_WB), half_extents, self.half)
@@ -391,14 +423,20 @@ class MeshGeometry:
         nearest, _, inward = self.mesh.closest_points(p_O)
         return nearest, inward
 
+    def normal_cone(self, p: np.ndarray) -> np.ndarray:
+        """The inward normals of the triangles within NORMAL_TOLERANCE of p
+        (the nearest point's if none is), rows."""
+        faces = self.mesh.faces_near(p, NORMAL_TOLERANCE)
+        return (-self.mesh.face_normals[faces] if len(faces)
+                else self.nearest_surface(p[None, :])[1])
+
     def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        errors = []
-        for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O)):
-            faces = self.mesh.faces_near(p, NORMAL_TOLERANCE)
-            generators = (-self.mesh.face_normals[faces] if len(faces)
-                          else self.nearest_surface(p[None, :])[1])
-            errors.append(angle_to_cone_deg(n, generators))
-        return np.array(errors)
+        return np.array([angle_to_cone_deg(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
+
+    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return np.array([nearest_in_cone(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
 
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         key = tuple(np.asarray(half_extents, dtype=float))

@@ -51,17 +51,24 @@ def search_outcome(rows: list[dict]) -> dict:
             "last_error": last["error"]}
 
 
-def true_contacts(scenario: Scenario, positions: np.ndarray
+def true_contacts(scenario: Scenario, positions: np.ndarray, normals: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The true object's surface point nearest each sensed contact position,
-    and the object's normal there, into the object (a cylinder's side or an
-    end cap, a box's nearest face, a mesh's nearest triangle:
-    `object_geometry`), world, m."""
+    and the object's inward normal there (a cylinder's side or an end cap, a
+    box's face, a mesh's triangle: `object_geometry`), world, m. Given the
+    sensed normals, the normal at a box's or a mesh's edge is the one of the
+    faces' normal cone nearest the sensed normal (`true_normals`): a contact
+    on an edge admits every normal between its faces', and taking one face's
+    would judge the grasp on a normal it does not have."""
     X_WO = object_pose(scenario.object)
     p_O = X_WO.inverse().multiply(np.asarray(positions, dtype=float).T).T
-    points, normals = object_geometry(scenario.object).nearest_surface(p_O)
+    geometry = object_geometry(scenario.object)
+    points, inward = geometry.nearest_surface(p_O)
     R = X_WO.rotation().matrix()
-    return (X_WO.multiply(np.array(points).T).T, (R @ np.array(normals).T).T)
+    if normals is not None:
+        n_O = (R.T @ np.asarray(normals, dtype=float).reshape(-1, 3).T).T
+        inward = geometry.true_normals(p_O, n_O)
+    return (X_WO.multiply(np.array(points).T).T, (R @ np.array(inward).T).T)
 
 
 def _quality(positions, normals, options) -> dict:
@@ -94,7 +101,7 @@ def quality_outcome(scenario: Scenario, snapshot: ProbeSnapshot | None) -> dict:
     length = geometry.length_scale
     options = dict(mu=mu, center=center, length=length, linf_tolerance=LINF_TOLERANCE)
     sensed = _quality(snapshot.positions, snapshot.normals, options)
-    points, normals = true_contacts(scenario, snapshot.positions)
+    points, normals = true_contacts(scenario, snapshot.positions, snapshot.normals)
     true = _quality(points, normals, options)
     R_OW = object_pose(c).rotation().inverse()
     p_O = (R_OW.matrix() @ (snapshot.positions - object_pose(c).translation()).T).T

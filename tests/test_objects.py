@@ -319,3 +319,25 @@ def test_a_box_edge_admits_every_normal_between_its_faces():
     errors = shape.normal_errors_deg(np.array([[0.0295, 0.0295, 0.0], [0.0299, 0.0, 0.0]]),
                                      np.array([between, between]))
     np.testing.assert_allclose(errors, [0.0, 45.0], atol=1e-6)
+
+
+def test_the_true_normal_at_a_box_edge_is_the_cone_normal_nearest_the_sensed_one():
+    """At an edge the true normal is the sensed one when it lies between the two faces'
+    normals, else the nearest of the faces' cone (here the +x face's, 45 degrees from a
+    normal tilted past it); in a face's middle it is the face's whatever was sensed; a
+    normal pointing away from the whole cone falls back to one of the faces' normals."""
+    shape = object_geometry(objects.Box(size=[0.06, 0.06, 0.2]))
+    between = -np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)
+    past = -np.array([1.0, -1.0, 0.0]) / np.sqrt(2.0)  # beyond the +x face's normal
+    edge, face = [0.0295, 0.0295, 0.0], [0.0299, 0.0, 0.0]
+    got = shape.true_normals(np.array([edge, edge, face, edge]),
+                             np.array([between, past, between, -between]))
+    np.testing.assert_allclose(got[0], between, atol=1e-12)
+    np.testing.assert_allclose(got[1], [-1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(got[2], [-1.0, 0.0, 0.0], atol=1e-12)
+    assert any(np.allclose(got[3], f) for f in ([-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]))
+    # Smooth shapes take the nearest point's normal, as without a sensed one.
+    sphere = object_geometry(objects.Sphere())
+    p = np.array([[0.0, 0.0, 0.0501]])
+    np.testing.assert_allclose(sphere.true_normals(p, np.array([[1.0, 0.0, 0.0]])),
+                               sphere.nearest_surface(p)[1])
