@@ -59,15 +59,21 @@ def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
 
 
-def angle_to_cone_deg(normal: np.ndarray, generators: np.ndarray) -> float:
-    """The angle (degrees) from a unit vector to the convex cone spanned by
-    the rows of `generators` (0 inside it): to its projection on the cone
-    (scipy's non-negative least squares)."""
+def _cone_projection(normal: np.ndarray, generators: np.ndarray) -> tuple[np.ndarray, float]:
+    """The projection of `normal` on the convex cone spanned by the rows of
+    `generators` (scipy's non-negative least squares) and its length."""
     from scipy.optimize import nnls
 
-    weights, _ = nnls(np.asarray(generators, dtype=float).T, np.asarray(normal, dtype=float))
+    generators = np.asarray(generators, dtype=float)
+    weights, _ = nnls(generators.T, np.asarray(normal, dtype=float))
     nearest = weights @ generators
-    length = float(np.linalg.norm(nearest))
+    return nearest, float(np.linalg.norm(nearest))
+
+
+def angle_to_cone_deg(normal: np.ndarray, generators: np.ndarray) -> float:
+    """The angle (degrees) from a unit vector to the convex cone spanned by
+    the rows of `generators` (0 inside it): to its projection on the cone."""
+    nearest, length = _cone_projection(normal, generators)
     if length < 1e-12:
         return 90.0 + float(np.degrees(np.arcsin(min(1.0, float(np.linalg.norm(normal))))))
     return float(np.degrees(np.arccos(np.clip(normal @ nearest / length, -1.0, 1.0))))
@@ -75,16 +81,12 @@ def angle_to_cone_deg(normal: np.ndarray, generators: np.ndarray) -> float:
 
 def nearest_in_cone(normal: np.ndarray, generators: np.ndarray) -> np.ndarray:
     """The unit vector of the convex cone spanned by the rows of
-    `generators` nearest `normal` (its projection on the cone, by scipy's
-    non-negative least squares, normalised); the generator nearest it if
-    the projection vanishes (normal pointing away from the whole cone)."""
-    from scipy.optimize import nnls
-
-    generators = np.asarray(generators, dtype=float)
-    weights, _ = nnls(generators.T, np.asarray(normal, dtype=float))
-    nearest = weights @ generators
-    length = float(np.linalg.norm(nearest))
+    `generators` nearest `normal` (its projection on the cone, normalised);
+    the generator nearest it if the projection vanishes (normal pointing
+    away from the whole cone)."""
+    nearest, length = _cone_projection(normal, generators)
     if length < 1e-12:
+        generators = np.asarray(generators, dtype=float)
         return generators[int(np.argmax(generators @ normal))]
     return nearest / length
 
@@ -234,6 +236,21 @@ class _Round:
         return self.nearest_surface(p_O)[1]
 
 
+class _Faceted:
+    """Shared by the shapes with faces (box, mesh): a sensed normal is judged
+    against, and the true normal taken from, the cone of the inward normals
+    of the faces within NORMAL_TOLERANCE of the sensed point
+    (`normal_cone(p)`)."""
+
+    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return np.array([angle_to_cone_deg(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
+
+    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
+        return np.array([nearest_in_cone(n, self.normal_cone(p))
+                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
+
+
 class CylinderGeometry(_Round):
     """A cylinder along O's z."""
 
@@ -335,7 +352,7 @@ class SphereGeometry(_Round):
         return Sphere(self.config.radius)
 
 
-class BoxGeometry:
+class BoxGeometry(_Faceted):
     """A box centred on O's origin, its sizes along O's axes."""
 
     def __init__(self, config: objects.Box):
@@ -386,13 +403,6 @@ class BoxGeometry:
             faces = [self.nearest_surface(p[None, :])[1][0]]
         return np.array(faces)
 
-    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        return np.array([angle_to_cone_deg(n, self.normal_cone(p))
-                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
-
-    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        return np.array([nearest_in_cone(n, self.normal_cone(p))
-                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
 
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         return box_in_box_depth(X_WO.inverse().multiply(X_WB), half_extents, self.half)
@@ -401,7 +411,7 @@ class BoxGeometry:
         return Box(*self.config.size)
 
 
-class MeshGeometry:
+class MeshGeometry(_Faceted):
     """A closed triangle mesh (`triangle_mesh.TriangleMesh`) in O."""
 
     def __init__(self, config: objects.Mesh):
@@ -430,13 +440,6 @@ class MeshGeometry:
         return (-self.mesh.face_normals[faces] if len(faces)
                 else self.nearest_surface(p[None, :])[1])
 
-    def normal_errors_deg(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        return np.array([angle_to_cone_deg(n, self.normal_cone(p))
-                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
-
-    def true_normals(self, p_O: np.ndarray, n_O: np.ndarray) -> np.ndarray:
-        return np.array([nearest_in_cone(n, self.normal_cone(p))
-                         for p, n in zip(np.atleast_2d(p_O), np.atleast_2d(n_O))])
 
     def box_depth(self, X_WB, half_extents, X_WO) -> float:
         key = tuple(np.asarray(half_extents, dtype=float))
