@@ -440,7 +440,7 @@ def regrasp_step(
     force_dir = -np.einsum("kij,kj->ki", projectors, force_term)
     moment_dir = -np.einsum("kij,kj->ki", projectors, moment_term)
     longest = float(np.linalg.norm(force_dir + moment_dir, axis=1).max())
-    if longest * step_size < _NO_GRADIENT or longest == 0.0:
+    if longest * step_size < _NO_GRADIENT:
         return RegraspStep(zeros, zeros, zeros)
     scale = step_size / longest
     force_part, moment_part = scale * force_dir, scale * moment_dir

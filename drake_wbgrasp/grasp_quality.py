@@ -260,8 +260,8 @@ def _shrunk(points: np.ndarray, start: int) -> np.ndarray:
     """The points moved toward the origin by a fraction of at most
     _SHRINK, different for each (a fixed low-discrepancy sequence, no
     randomness): they stay inside the L-infinity set (convex, holding the
-    origin), and are no longer exactly coplanar, which Qhull's incremental
-    mode needs (module docstring)."""
+    origin), and are no longer exactly coplanar, which Qhull builds hulls
+    of more robustly (module docstring)."""
     index = np.arange(start, start + len(points))
     return points * (1.0 - _SHRINK * np.mod(index * _GOLDEN, 1.0))[:, None]
 

@@ -233,20 +233,26 @@ class HandKinematics:
         joints."""
         J = self.kin.frame_jacobian(self.scratch, self.frame(body_index))
         dq = self._solve(J, np.concatenate([omega, v_origin]), mask)
-        return self.limit_corner_speed(qa, (qa + dq * self.period).clip(lower, upper))
+        palm = J if body_index == self.hand.palm_body_index else None
+        return self.limit_corner_speed(qa, (qa + dq * self.period).clip(lower, upper), palm)
 
-    def limit_corner_speed(self, qa: np.ndarray, new: np.ndarray) -> np.ndarray:
+    def limit_corner_speed(self, qa: np.ndarray, new: np.ndarray,
+                           palm_jacobian: np.ndarray | None = None) -> np.ndarray:
         """`new`, or a step from qa toward it short enough that no tactile
         corner moves faster than MAX_POINT_SPEED [ours]: a resolved-rate
         motion holds its target points to that speed, but a turn of the
         palm swings a straight finger's tip on a lever of 18 cm. The bound:
         the palm's twist (its origin's speed plus its turn rate times the
         farthest corner's reach) plus each hand joint's rate times its
-        longest corner lever (`set_hand_levers`); one Jacobian call."""
+        longest corner lever (`set_hand_levers`); one Jacobian call, none if
+        the caller has the palm's at the same configuration."""
         step = new - qa
         if self._hand_levers is None or not np.any(step):
             return new
-        twist = self.kin.frame_jacobian(self.scratch, self.frame(self.hand.palm_body_index)) @ step
+        if palm_jacobian is None:
+            palm_jacobian = self.kin.frame_jacobian(self.scratch,
+                                                    self.frame(self.hand.palm_body_index))
+        twist = palm_jacobian @ step
         bound = (np.linalg.norm(twist[3:]) + np.linalg.norm(twist[:3]) * self._reach
                  + float(np.abs(step) @ self._hand_levers))
         allowed = MAX_POINT_SPEED * self.period

@@ -66,7 +66,8 @@ DIRECTIONS: tuple[tuple[str, int, float], ...] = (
 
 
 class ObjectLoad(LeafSystem):
-    """An external force on a body's origin, constant or ramped.
+    """An external force on a body at a point of it (its centre of mass, as
+    gravity acts), constant or ramped.
 
     Parameters (one numeric parameter vector, set per context with
     `set_load`): the unit direction in the world (3), the base load N, the
@@ -79,9 +80,10 @@ class ObjectLoad(LeafSystem):
         force: the force, world frame, N (3).
     """
 
-    def __init__(self, body_index):
+    def __init__(self, body_index, p_BoBq_B=(0.0, 0.0, 0.0)):
         super().__init__()
         self._body_index = body_index
+        self._p_BoBq_B = np.array(p_BoBq_B, dtype=float)
         self._parameters = self.DeclareNumericParameter(BasicVector(np.zeros(7)))
         self.DeclareAbstractOutputPort(
             "applied_spatial_force",
@@ -107,7 +109,7 @@ class ObjectLoad(LeafSystem):
     def _calc_applied(self, context, output) -> None:
         force = ExternallyAppliedSpatialForce()
         force.body_index = self._body_index
-        force.p_BoBq_B = np.zeros(3)
+        force.p_BoBq_B = self._p_BoBq_B
         force.F_Bq_W = SpatialForce(tau=np.zeros(3), f=self.load(context))
         output.set_value([force])
 
@@ -252,7 +254,8 @@ class HoldTester:
         self.scene = scene = add_scene(builder, scenario, floating_object=True)
         plant = self._plant = scene.plant
         self._object = plant.GetBodyByName(scene.object_body_name)
-        self.load = builder.AddNamedSystem("object_load", ObjectLoad(self._object.index()))
+        self.load = builder.AddNamedSystem("object_load", ObjectLoad(
+            self._object.index(), self._object.default_com()))
         builder.Connect(self.load.GetOutputPort("applied_spatial_force"),
                         plant.get_applied_spatial_force_input_port())
         self.meshcat = meshcat

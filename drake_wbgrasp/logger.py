@@ -132,13 +132,12 @@ class ProbeLogger(LeafSystem):
 
     Args:
         penetration: measures a robot box's depth into the object exactly
-            (`penetration.ObjectPenetration`); None: each pair's depth as
-            the scene graph reports it.
+            (`penetration.ObjectPenetration`).
     """
 
     def __init__(self, *, spaces: list[OppositionSpace], period: float,
                  metric_regions=None, position_limits=None,
-                 penetration: ObjectPenetration | None = None):
+                 penetration: ObjectPenetration):
         super().__init__()
         self._spaces = list(spaces)
         self._metric_regions = None if metric_regions is None else frozenset(metric_regions)
@@ -160,11 +159,6 @@ class ProbeLogger(LeafSystem):
         self._penetration = penetration
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
-    def _pair_depth(self, query, pair) -> float:
-        if self._penetration is None:
-            return pair.depth
-        return self._penetration.depth(query, pair)
-
     def log(self, context) -> list[dict]:
         """The rows logged so far."""
         return list(context.get_abstract_state(self._log_index).get_value().rows)
@@ -177,13 +171,11 @@ class ProbeLogger(LeafSystem):
         # Penetration and untracked contacts are watched at every update
         # (0.05 ms each), so each row holds the worst of its whole probe.
         log = context.get_abstract_state(self._log_index).get_value()
-        depth = log.running_penetration
+        # A pair deeper than the deepest so far is measured exactly
+        # (`penetration.ObjectPenetration`).
         query = self._query.Eval(context)
-        for pair in query.ComputePointPairPenetration():
-            if pair.depth > depth:
-                # A new deepest: a robot box against the object is measured
-                # exactly (`penetration.ObjectPenetration`).
-                depth = max(depth, self._pair_depth(query, pair))
+        depth = self._penetration.deepest(query, query.ComputePointPairPenetration(),
+                                          log.running_penetration)
         # (Counts, carried as exact floats: int() reads them; numpy's round
         # costs more than the rest of the line.)
         untracked = max(log.running_untracked, int(self._untracked.Eval(context)[0]))

@@ -32,6 +32,7 @@ in the object frame O unless said:
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -113,9 +114,13 @@ def object_pose(config) -> RigidTransform:
     return RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), config.position)
 
 
+@functools.lru_cache(maxsize=16)
 def _pairs(n: int) -> np.ndarray:
-    """(P, 2) every pair (i < j) among n points; one pair (0, 0) for one point."""
-    return np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
+    """(P, 2) every pair (i < j) among n points; one pair (0, 0) for one
+    point. Kept per n (read-only): the penetration watch asks every tick."""
+    pairs = np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
+    pairs.flags.writeable = False
+    return pairs
 
 
 def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
@@ -256,7 +261,6 @@ class CylinderGeometry(_Round):
 
     def __init__(self, config: objects.Cylinder):
         self.config = config
-        self.convex = True
         self.length_scale = 0.5 * min(2.0 * config.radius, config.length)
         self.centroid = np.zeros(3)
 
@@ -300,7 +304,6 @@ class CapsuleGeometry(_Round):
 
     def __init__(self, config: objects.Capsule):
         self.config = config
-        self.convex = True
         self.length_scale = config.radius
         self.centroid = np.zeros(3)
 
@@ -332,7 +335,6 @@ class SphereGeometry(_Round):
 
     def __init__(self, config: objects.Sphere):
         self.config = config
-        self.convex = True
         self.length_scale = config.radius
         self.centroid = np.zeros(3)
 
@@ -358,7 +360,6 @@ class BoxGeometry(_Faceted):
     def __init__(self, config: objects.Box):
         self.config = config
         self.half = 0.5 * np.asarray(config.size, dtype=float)
-        self.convex = True
         self.length_scale = float(self.half.min())
         self.centroid = np.zeros(3)
 
@@ -417,7 +418,6 @@ class MeshGeometry(_Faceted):
     def __init__(self, config: objects.Mesh):
         self.config = config
         self.mesh = objects.load_object_mesh(config)
-        self.convex = self.mesh.is_convex
         low, high = self.mesh.vertices.min(axis=0), self.mesh.vertices.max(axis=0)
         self.length_scale = float(0.5 * np.min(high - low))
         self.centroid = self.mesh.centroid

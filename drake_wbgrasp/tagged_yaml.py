@@ -4,8 +4,9 @@ pydrake's `yaml_load_typed` picks one type of a typed union (`Cylinder | Box
 | ...`) by a mapping's tag, and reads a tagged mapping as a dict with an
 extra key `_tag` ("!Box"); these helpers read and write YAML the same way,
 so that a layer can be inspected (its fields named in an error) and
-rewritten (`scenario.object_layer`) without losing its tags. Pure PyYAML (no
-drake), for the sweep's grid too.
+rewritten (`scenario.object_layer`) without losing its tags. In plain PyYAML
+rather than pydrake's loader because of what this adds: a bare `!Sphere` read
+as `!Sphere {}`, keys kept in their order and flow style on writing.
 """
 
 from __future__ import annotations

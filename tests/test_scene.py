@@ -199,17 +199,14 @@ def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(clos
     """On every box-cylinder contact of the closed hand the exact depth and the scene graph's
     point-pair depth agree to 0.1 mm (they part only where FCL's estimate jumps), and the
     logger's per-pair depth is the exact one."""
-    from drake_wbgrasp.logger import ProbeLogger
     from drake_wbgrasp.object_geometry import box_in_cylinder_depth
-    from drake_wbgrasp.opposition import default_opposition_spaces
     from drake_wbgrasp.penetration import ObjectPenetration
 
     scene, context = closed_hand["scene"], closed_hand["context"]
     query = scene.scene_graph.get_query_output_port().Eval(
         scene.scene_graph.GetMyContextFromRoot(context))
     inspector = query.inspector()
-    logger = ProbeLogger(spaces=default_opposition_spaces(), period=0.01,
-                         penetration=ObjectPenetration(scene.object_geometry, Scenario().object))
+    penetration = ObjectPenetration(scene.object_geometry, Scenario().object)
     pairs = query.ComputePointPairPenetration()
     assert len(pairs) >= 3
     for pair in pairs:
@@ -220,4 +217,5 @@ def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(clos
         exact = box_in_cylinder_depth(query.GetPoseInWorld(box), half,
                                       query.GetPoseInWorld(cylinder), RADIUS)
         assert exact == pytest.approx(pair.depth, abs=1e-4), inspector.GetName(box)
-        assert logger._pair_depth(query, pair) == exact
+        # What the logger's watch takes for the pair (`ObjectPenetration.deepest`).
+        assert penetration.deepest(query, [pair]) == exact

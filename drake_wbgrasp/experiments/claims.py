@@ -134,6 +134,11 @@ def claim(claim_id: str, *, experiment: str, statement: str, paper: str,
     return register
 
 
+def verdict_word(holds: bool | None) -> str:
+    """A claim's verdict as the commands print it and sweep.csv writes it."""
+    return {True: "holds", False: "fails", None: "n/a"}[holds]
+
+
 def _all_hold(*parts: bool | None) -> bool | None:
     """Three-valued AND: False if any part fails, else None if any is unknown."""
     if any(part is False for part in parts):

@@ -3,7 +3,7 @@
 
 Pure functions over probes.csv and trials.csv rows (no drake). The search's
 numbers come from the probe columns the controller logs (complete, attempts,
-decision, step_scale, step_length, capped, moment_share; docs/method.md),
+decision, step_scale, step_length, moment_share; docs/method.md),
 the grasps' from trials.csv's outcome columns (drake_wbgrasp.outcome).
 """
 

@@ -36,7 +36,7 @@ from tqdm import tqdm
 from drake_wbgrasp.errors import InputError, one_line, short
 from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, executors, records
-from drake_wbgrasp.experiments.claims import compute_claims
+from drake_wbgrasp.experiments.claims import compute_claims, verdict_word
 from drake_wbgrasp.experiments.figures import write_figures
 from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporaries
 from drake_wbgrasp.experiments.outcomes import write_outcome_figure
@@ -242,22 +242,28 @@ def _warn(message: str) -> None:
     tqdm.write(message, file=sys.stderr)
 
 
-def _progress_bar(total: int, done: int, enabled: bool) -> tqdm:
-    """Trials done of the run's total, starting at those already done. On a
+def is_terminal(stream) -> bool:
+    """Whether `stream` is a terminal (False for a closed or odd stream)."""
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def progress_bar(total: int, done: int, enabled: bool, unit: str = "trial") -> tqdm:
+    """`unit`s done of the total, starting at those already done. On a
     terminal it redraws in place; elsewhere (a log) at most every 30 s."""
     stream = sys.stderr
-    try:
-        tty = stream.isatty()
-    except (AttributeError, ValueError):
-        tty = False
-    return tqdm(total=total, initial=done, unit="trial", desc="trials", file=stream,
+    tty = is_terminal(stream)
+    return tqdm(total=total, initial=done, unit=unit, desc=f"{unit}s", file=stream,
                 disable=not enabled, dynamic_ncols=tty, ascii=not tty,
                 mininterval=0.1 if tty else 30.0, smoothing=0.1)
 
 
 @contextlib.contextmanager
-def _sigterm_interrupts():
-    """While trials run, SIGTERM raises Interrupted in the main thread."""
+def sigterm_interrupts():
+    """While trials (or a sweep's points) run, SIGTERM raises Interrupted in
+    the main thread (a sweep's point installs its own while its trials run)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -296,7 +302,7 @@ def _run_trials(plan: Plan, writer: records.ResultWriter, progress: bool) -> Non
     if plan.finished:
         print(f"resuming: {len(plan.finished)} of {len(plan.jobs)} trials already "
               f"done, {len(todo)} to run", file=sys.stderr)
-    bar = _progress_bar(len(plan.jobs), len(plan.finished), progress)
+    bar = progress_bar(len(plan.jobs), len(plan.finished), progress)
     failed = 0
     try:
         if not todo:
@@ -318,7 +324,7 @@ def execute(plan: Plan, *, progress: bool, resume_hint: str | None) -> int:
     start = time.monotonic()
     writer = None
     try:
-        with _sigterm_interrupts():
+        with sigterm_interrupts():
             writer = _start_writing(plan)
             _run_trials(plan, writer, progress)
         return _analyse(plan, writer, start)
@@ -371,7 +377,7 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
         resumed_trials=len(plan.finished), physics_limits=physics_limits(plan.scenario))
     write_summary(out_dir / "summary.json", summary)
     write_report(out_dir / "report.md", summary=summary, scenario_yaml=plan.scenario_yaml)
-    holds = " ".join(f"{claim['id']}={_holds_word(claim['holds'])}" for claim in claims)
+    holds = " ".join(f"{claim['id']}={verdict_word(claim['holds'])}" for claim in claims)
     print(f"{len(plan.jobs)} trials in {time.monotonic() - start:.1f} s; claims: {holds}; "
           f"see {out_dir / 'report.md'}", file=sys.stderr)
     return _report_failures(plan, writer)
@@ -392,5 +398,3 @@ def _report_failures(plan: Plan, writer: records.ResultWriter) -> int:
     return EXIT_FAILED
 
 
-def _holds_word(holds: bool | None) -> str:
-    return {True: "holds", False: "fails", None: "n/a"}[holds]

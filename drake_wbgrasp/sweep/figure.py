@@ -3,14 +3,12 @@ beside the share of complete probes and the deepest penetration. No drake."""
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments.claims import CLAIMS
-from drake_wbgrasp.experiments.files import atomic_write_bytes
 from drake_wbgrasp.sweep.table import CLAIM_IDS, COMPLETE_COLUMNS, MEASURES
 
 VERDICT_COLOURS = {True: "tab:green", False: "tab:red", None: "tab:gray"}
@@ -98,12 +96,9 @@ def write_figure(path: Path, *, points: Sequence, rows: Mapping[int, dict],
         rows: point index -> its row (table.point_row), for the points done.
         max_penetration_m: the penetration bound, drawn as a line (if one).
     """
-    # The Agg canvas directly, without pyplot: no global state, no display.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from drake_wbgrasp.experiments.figures import new_figure, save_figure
 
-    figure = Figure(figsize=(17, 8.5), layout="constrained")
-    FigureCanvasAgg(figure)
+    figure = new_figure(17, 8.5)
     grid = figure.subplots(2, 4, sharex=True, squeeze=False)
     panels = list(grid.flat)
     for claim_id, axes in zip(CLAIM_IDS, panels):
@@ -122,6 +117,4 @@ def write_figure(path: Path, *, points: Sequence, rows: Mapping[int, dict],
                         "point (see sweep.csv)", fontsize=8)
     figure.suptitle(f"Sweep over {fields}: green holds, red fails, grey not tested; "
                     "dashed: the rule's threshold", fontsize=10)
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=100)
-    atomic_write_bytes(path, buffer.getvalue())
+    save_figure(figure, path, dpi=100)

@@ -26,7 +26,6 @@ import io
 import os
 import signal
 import sys
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -254,41 +253,6 @@ class _AboveBar(io.TextIOBase):
             self._pending = ""
 
 
-def _is_terminal(stream) -> bool:
-    try:
-        return stream.isatty()
-    except (AttributeError, ValueError):
-        return False
-
-
-def _points_bar(total: int, done: int, enabled: bool) -> tqdm:
-    """Points done of the sweep's total (as the runner's bar of trials): on a
-    terminal it redraws in place; elsewhere (a log) at most every 30 s."""
-    stream = sys.stderr
-    tty = _is_terminal(stream)
-    return tqdm(total=total, initial=done, unit="point", desc="points", file=stream,
-                disable=not enabled, dynamic_ncols=tty, ascii=not tty,
-                mininterval=0.1 if tty else 30.0, smoothing=0.1)
-
-
-@contextlib.contextmanager
-def _sigterm_interrupts():
-    """While the sweep runs, SIGTERM raises Interrupted in the main thread (a
-    point's run installs its own while its trials run)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise experiments_runner.Interrupted(signum)
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _start_writing(plan: SweepPlan) -> None:
     """Makes the folder this sweep's: lock, manifest, scenario.yaml."""
     out_dir = plan.out_dir
@@ -325,8 +289,8 @@ def _run_points(plan: SweepPlan, rows: dict, progress: bool) -> None:
     if rows:
         print(f"resuming: {len(rows)} of {len(plan.points)} points already done, "
               f"{len(todo)} to run", file=sys.stderr)
-    bar = _points_bar(len(plan.points), len(rows), progress)
-    tty = _is_terminal(sys.stderr)
+    bar = experiments_runner.progress_bar(len(plan.points), len(rows), progress, unit="point")
+    tty = experiments_runner.is_terminal(sys.stderr)
     try:
         for entry in todo:
             bar.set_postfix_str(entry.point.folder, refresh=tty)
@@ -346,7 +310,7 @@ def execute_sweep(plan: SweepPlan, *, progress: bool) -> int:
     rows = {entry.point.index: table.point_row(entry.point, entry.folder)
             for entry in plan.points if entry.complete}
     try:
-        with _sigterm_interrupts():
+        with experiments_runner.sigterm_interrupts():
             _start_writing(plan)
             _run_points(plan, rows, progress)
             _write_tables(plan, rows)

@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from drake_wbgrasp.experiment_names import EXPERIMENTS
-from drake_wbgrasp.experiments import analysis, claims, columns
+from drake_wbgrasp.experiments import claims, columns
 from drake_wbgrasp.experiments.files import atomic_write_text
 from drake_wbgrasp.experiments.report import write_summary
 
@@ -127,20 +127,6 @@ def _number(value) -> float:
         return math.nan
 
 
-def complete_shares(point_dir: Path) -> dict[str, float]:
-    """complete_<experiment> -> the share of its probes that were complete,
-    over its successful trials (NaN if it did not run)."""
-    trial_rows = analysis.read_csv(point_dir / "trials.csv")
-    rows = analysis.select_ok(analysis.read_csv(point_dir / "probes.csv"), trial_rows)
-    shares = {}
-    for name, column in zip(EXPERIMENTS, COMPLETE_COLUMNS):
-        flags = [analysis.to_float(row.get("complete")) for row in rows
-                 if row["experiment"] == name]
-        flags = [flag for flag in flags if not math.isnan(flag)]
-        shares[column] = sum(flags) / len(flags) if flags else math.nan
-    return shares
-
-
 def _physics_value(summary: Mapping, key: str) -> float:
     entry = next((item for item in summary.get("physics") or [] if item["key"] == key), {})
     return _number(entry.get("value"))
@@ -158,7 +144,9 @@ def point_row(point, point_dir: Path) -> dict:
         for measure in MEASURES:
             if measure.claim == claim_id:
                 row[measure.column] = measure.value(claim) if claim else math.nan
-    row.update(complete_shares(point_dir))
+    search = summary.get("search") or {}
+    row.update({column: _number((search.get(name) or {}).get("complete_share"))
+                for name, column in zip(EXPERIMENTS, COMPLETE_COLUMNS)})
     row.update(trials=int(summary.get("trials_total") or 0),
                trials_failed=int(summary.get("trials_failed") or 0),
                max_penetration_m=_physics_value(summary, "max_penetration_m"),
@@ -169,9 +157,7 @@ def point_row(point, point_dir: Path) -> dict:
     return row
 
 
-def verdict_word(holds: bool | None) -> str:
-    """A verdict as the experiments command prints it."""
-    return {True: "holds", False: "fails", None: "n/a"}[holds]
+verdict_word = claims.verdict_word
 
 
 def _csv_cell(column: str, value, texts: Mapping[str, str]):

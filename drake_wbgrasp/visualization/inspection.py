@@ -85,8 +85,10 @@ class SurfaceError:
 
 def surface_errors(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, np.ndarray]]
                    ) -> list[SurfaceError]:
-    """Compares sensed contacts with the true object's surface (its nearest
-    point and inward normal, `object_geometry`).
+    """Compares sensed contacts with the true object's surface: the signed
+    distance to its nearest point, and the normal error as trials.csv
+    reports it (`normal_errors_deg`: at a box's or a mesh's edge, the angle
+    to the cone of its faces' normals).
 
     Uses the true geometry (scenario.object) to judge the sensing; the
     controller never sees it.
@@ -100,15 +102,15 @@ def surface_errors(scenario: Scenario, sensed: dict[str, tuple[np.ndarray, np.nd
     for region, (p_W, n_W) in sensed.items():
         p_O = X_OW.multiply(np.asarray(p_W, dtype=float))
         nearest, inward = (x[0] for x in shape.nearest_surface(p_O[None, :]))
-        inward_W = R_WO @ inward
-        cosine = float(np.clip(inward_W @ n_W / max(np.linalg.norm(n_W), 1e-12), -1, 1))
+        n_O = R_WO.T @ (np.asarray(n_W, dtype=float) / max(np.linalg.norm(n_W), 1e-12))
+        normal_error = float(shape.normal_errors_deg(p_O[None, :], n_O[None, :])[0])
         distance = float(-(p_O - nearest) @ inward)
         on_side = True
         if cylinder:
             r = float(np.hypot(p_O[0], p_O[1]))
             on_side = scenario.object.length / 2 - abs(p_O[2]) > abs(r - scenario.object.radius)
         errors.append(SurfaceError(region=region, distance_m=distance,
-                                   normal_error_deg=math.degrees(math.acos(cosine)),
+                                   normal_error_deg=normal_error,
                                    on_side=on_side))
     return errors
 

@@ -42,7 +42,7 @@ class ProbeBreakdown:
             not change f to first order.
         step_scale: the search's step scale at the probe.
         displacements: (k, 3) δx of each VF at that scale, tangent and
-            capped, m; zero when the search did not step from this probe
+            normalised, m; zero when the search did not step from this probe
             (its decision was to go back to the best grasp, or to hold).
         region_displacements: region -> δx, every member executes its VF's
             displacement [paper §4.1].
@@ -84,7 +84,7 @@ def explain_probe(snapshot: ProbeSnapshot, space: OppositionSpace,
     Args:
         snapshot: the probe (e.g. `last_probe(grasp, context)`).
         space: the opposition space active at the probe.
-        config: the controller's parameters (step size, cap, R, L).
+        config: the controller's parameters (step size, R, L).
     """
     sensed = {name: (snapshot.positions[i], snapshot.normals[i])
               for i, name in enumerate(snapshot.regions)}
