@@ -48,6 +48,17 @@ class ControllerConfig:
             object and need not be gentle, 1/s.
         motion_tolerance: a resolved-rate motion ends when every contact is
             within this distance of its target, m.
+        stall_progress: a resolved-rate motion (a displacement, a return to
+            the best grasp) also ends when its largest point error has not
+            shrunk by this fraction in `phases.STALL_TIME` (0.05 s); in
+            [0, 1), 0: never on progress, only on joint speed, tolerance,
+            a collision or max_phase_time (docs/method.md, "Step": at 0.1
+            the rule ends palmar displacements after 0.07 s, 6-8 % of
+            the commanded step executed).
+        stall_speed: the same rule's floor as a speed, m/s: the worst error
+            must shrink by at least stall_speed * STALL_TIME in STALL_TIME,
+            whatever its size (0: no floor). The rule asks for the larger
+            of the two; with both 0 it is off.
         max_phase_time: longest time any phase may take before it ends
             anyway, s.
         palm_close_time: longest time the palm approaches before the fingers
@@ -127,6 +138,8 @@ class ControllerConfig:
     rate_gain: float = 10.0
     lift_rate_gain: float = 25.0
     motion_tolerance: float = 0.001
+    stall_progress: float = 0.1
+    stall_speed: float = 0.0
     max_phase_time: float = 1.5
     palm_close_time: float = 0.6
     # Re-acquisition: the palm comes back fast over its measured gap less

@@ -33,11 +33,11 @@ from drake_wbgrasp.speed_laws import SpeedLaws
 # [ours] A resolved-rate motion that cannot get closer (the joints' command
 # moves less than this, rad/s) has reached its kinematic best: end it ...
 STALL_JOINT_SPEED = 0.02
-# ... or whose largest point error has not shrunk by STALL_PROGRESS (a
-# fraction) in STALL_TIME (s): targets that no motion meets together (two
-# palm pads asked to move apart on one rigid palm) leave a least-squares
-# compromise that damped least squares only creeps toward.
-STALL_PROGRESS = 0.1
+# ... or whose largest point error has not shrunk by
+# `controller.stall_progress` (a fraction, 0.1) in STALL_TIME (s): meant for
+# targets that no motion meets together, whose least-squares compromise
+# damped least squares only creeps toward. Measured, it also ends a turn of
+# the palm that the corner-speed bound slows (docs/method.md, "Step").
 STALL_TIME = 0.05
 # [ours] After the first palm pad touches, the palm pivots about it this long
 # to bring the second pad down before the fingers close anyway, s; each
@@ -421,10 +421,17 @@ class Phases:
 
     def _stalled(self, tick: Tick, s: ControllerState, worst: float, speed: float):
         best_error, best_time = s.best_error, s.best_time
-        if worst < best_error * (1.0 - STALL_PROGRESS):
+        config = self.config
+        # Progress is the larger of the fraction and the speed's floor (best
+        # is infinite on a phase's first tick: any error is progress).
+        threshold = best_error * (1.0 - config.stall_progress)
+        if config.stall_speed > 0.0:
+            threshold = min(threshold, best_error - config.stall_speed * STALL_TIME)
+        if worst < threshold:
             best_error, best_time = worst, tick.time
-        stalled = tick.time - s.phase_start > 2 * self.config.period and (
-            speed < STALL_JOINT_SPEED or tick.time - best_time >= STALL_TIME)
+        on = config.stall_progress > 0.0 or config.stall_speed > 0.0
+        stalled = tick.time - s.phase_start > 2 * config.period and (
+            speed < STALL_JOINT_SPEED or (on and tick.time - best_time >= STALL_TIME))
         return stalled, best_error, best_time
 
     def displace(self, tick: Tick, s: ControllerState) -> ControllerState:

@@ -213,10 +213,10 @@ def _is_whole(value) -> bool:
 _CONTROLLER_ZERO_ALLOWED = ("joint_limit_margin", "finger_return_ramp_time",
                             "finger_open_ramp_time", "finger_open_margin",
                             "finger_return_clearance", "max_reacquire",
-                            "step_size")
+                            "step_size", "stall_speed")
 #: Controller fields checked by their own rule below.
 _CONTROLLER_OWN_RULE = ("moment_length", "max_reacquire", "backtrack_shrink",
-                        "min_step_scale", "assume_convex")
+                        "min_step_scale", "assume_convex", "stall_progress")
 
 
 def validate_scenario(scenario: Scenario, *,
@@ -258,6 +258,9 @@ def validate_scenario(scenario: Scenario, *,
         _check_positive(f"controller.{name}", value)
         if not within(value):
             raise InputError(f"controller.{name}", repr(value), f"must be > 0 and {bound}")
+    if not 0.0 <= controller.stall_progress < 1.0:
+        raise InputError("controller.stall_progress", repr(controller.stall_progress),
+                         "must be >= 0 and < 1")
     if not _is_whole(scenario.seed) or scenario.seed < 0:
         raise InputError("seed", repr(scenario.seed), "must be an integer >= 0")
     e = scenario.experiment

@@ -239,7 +239,8 @@ def test_run_writes_every_output(tmp_path, capsys):
         "C1", "C2", "C3", "C4", "C5", "C6"]
     assert summary["scenario"] == {"seed": 11, "trials": 3, "probes": 6,
                                    "switch_probe": 3,
-                                   "object": "cylinder, radius 4 cm, length 30 cm"}
+                                   "object": "cylinder, radius 4 cm, length 30 cm",
+                                   "metric_regions": list(load_scenario().metric_regions)}
 
     report = (out_dir / "report.md").read_text()
     for text in ("| claim | paper's words | paper reports | measured | holds |",

@@ -18,6 +18,7 @@ from pathlib import Path
 from drake_wbgrasp import outcome
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, columns, records
+from drake_wbgrasp.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -79,7 +80,8 @@ def test_the_command_end_to_end(tmp_path):
     # Every claim is computed from the run: held or not, with numbers.
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["scenario"] == {"seed": 0, "trials": 2, "probes": 6, "switch_probe": 3,
-                                   "object": "cylinder, radius 4 cm, length 30 cm"}
+                                   "object": "cylinder, radius 4 cm, length 30 cm",
+                                   "metric_regions": list(load_scenario().metric_regions)}
     assert summary["trials_total"] == 6 and summary["trials_failed"] == 0
     claims = summary["claims"]
     assert [claim["id"] for claim in claims] == ["C1", "C2", "C3", "C4", "C5", "C6"]
@@ -111,7 +113,8 @@ def test_the_smoke_scenario_finishes_in_under_a_minute_with_a_progress_bar(tmp_p
     assert bar and "6/6" in bar[-1] and "100%" in bar[-1], completed.stderr
     summary = json.loads((tmp_path / "smoke" / "summary.json").read_text())
     assert summary["scenario"] == {"seed": 0, "trials": 2, "probes": 4, "switch_probe": 2,
-                                   "object": "cylinder, radius 4 cm, length 30 cm"}
+                                   "object": "cylinder, radius 4 cm, length 30 cm",
+                                   "metric_regions": list(load_scenario().metric_regions)}
 
 
 def test_experiments_that_do_not_switch_need_no_switch_probe(tmp_path):

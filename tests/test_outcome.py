@@ -143,3 +143,30 @@ def test_hold_predictors_rank_each_measure_against_the_least_slip_force():
     flat = [_trial("palmar", f, 7.0) for f in (1.0, 2.0, 3.0)]
     assert math.isnan(hold_predictors(flat, ["palmar"])[POOLED]["last_net_force"]["rho"])
     assert hold_predictors(rows, []) == {} and predictor_lines({}) == []
+
+
+def _probe(probe, force, contacts, trial=0):
+    return {"experiment": "palmar", "trial": str(trial), "probe": str(probe),
+            "net_force": str(force), "contacts": contacts, "complete": "1",
+            "attempts": "0", "decision": "step", "step_length": "0.01",
+            "moment_share": "0.1", "opposition_space": "palmar"}
+
+
+def test_the_jump_splits_into_pairs_whose_touching_set_changed():
+    """After probe 10, the pairs whose net-force regions in touch changed
+    carry their share of the jump; a region outside the net force
+    (palm_ulnar) changing does not count, unless no regions are given."""
+    from drake_wbgrasp.experiments.outcomes import search_summary
+
+    metric = ("pad_a", "pad_b", "tip")
+    rows = [_probe(p, 1.0, "pad_a;pad_b") for p in range(1, 11)]
+    rows += [_probe(11, 1.1, "pad_a;pad_b"),            # same set: 0.1
+             _probe(12, 1.3, "pad_a;pad_b;palm_ulnar"),  # same net-force set: 0.2
+             _probe(13, 0.3, "pad_a;pad_b;tip")]         # changed: 1.0
+    got = search_summary(rows, "palmar", metric)
+    assert got["net_force_jump_mean"] == pytest.approx(1.3 / 3)
+    assert got["contact_set_changed_share"] == pytest.approx(1 / 3)
+    assert got["jump_share_from_changed_sets"] == pytest.approx(1.0 / 1.3)
+    assert got["jump_mean_same_set"] == pytest.approx(0.15)
+    # Every region counts when the run names none.
+    assert search_summary(rows, "palmar")["contact_set_changed_share"] == pytest.approx(2 / 3)

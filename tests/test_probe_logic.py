@@ -13,6 +13,7 @@ from drake_wbgrasp.closing import (
     reacquire_goal,
     return_step,
 )
+from drake_wbgrasp.controller_config import ControllerConfig
 from drake_wbgrasp.probe import ControllerState, Mode, next_mode, palm_approach_done
 from drake_wbgrasp.sequencer import convergence_step, fixed_stage
 
@@ -172,3 +173,41 @@ def test_controller_state_evolve_copies_and_rejects_unknown_fields():
     assert (t.probes_done, t.phase_start, t.mode) == (3, 2.0, Mode.LIFT)
     with pytest.raises(TypeError, match="no_such_field"):
         s.evolve(no_such_field=1)
+
+
+def test_the_progress_stall_ends_a_motion_only_when_on():
+    """At stall_progress 0.1 a motion whose worst error has not shrunk by
+    10 % in STALL_TIME stalls; at 0 (and no stall_speed) it goes on until
+    its joints slow down (STALL_JOINT_SPEED), and never in its first two
+    ticks; with stall_speed alone it must shrink by that speed times
+    STALL_TIME; any error is progress on a phase's first tick."""
+    from types import SimpleNamespace
+
+    from drake_wbgrasp.phases import STALL_JOINT_SPEED, STALL_TIME, Phases
+
+    def stalled(progress, *, time, worst, speed, best_error=0.010, best_time=0.0,
+                stall_speed=0.0):
+        phases = SimpleNamespace(config=ControllerConfig(stall_progress=progress,
+                                                         stall_speed=stall_speed))
+        s = SimpleNamespace(best_error=best_error, best_time=best_time, phase_start=0.0)
+        return Phases._stalled(phases, SimpleNamespace(time=time), s, worst, speed)
+
+    late = STALL_TIME + 0.01
+    # Slow progress (5 % in more than STALL_TIME), joints still fast.
+    assert stalled(0.1, time=late, worst=0.0095, speed=1.0)[0]
+    assert not stalled(0.0, time=late, worst=0.0095, speed=1.0)[0]
+    # Enough progress restarts the window.
+    got = stalled(0.1, time=late, worst=0.0085, speed=1.0)
+    assert not got[0] and got[1:] == (0.0085, late)
+    # Slow joints stall at either setting, but not in the first two ticks.
+    assert stalled(0.0, time=late, worst=0.0095, speed=0.5 * STALL_JOINT_SPEED)[0]
+    assert not stalled(0.0, time=0.015, worst=0.0095, speed=0.5 * STALL_JOINT_SPEED)[0]
+    # A speed floor of 1 mm/s: 0.5 mm in the window is progress, 0.02 mm not.
+    floor = dict(speed=1.0, stall_speed=0.001)
+    assert not stalled(0.0, time=late, worst=0.0095, **floor)[0]
+    assert stalled(0.0, time=late, worst=0.00998, **floor)[0]
+    # The first tick (best infinite) takes any error as the best so far.
+    for progress, speed_floor in ((0.1, 0.0), (0.0, 0.001), (0.0, 0.0)):
+        got = stalled(progress, time=0.01, worst=0.02, speed=1.0, best_error=math.inf,
+                      stall_speed=speed_floor)
+        assert got == (False, 0.02, 0.01)

@@ -73,6 +73,9 @@ def test_wrong_type_is_rejected():
     ("experiment: {probes: -2}", "experiment.probes"),
     ("experiment: {probes: 10, switch_probe: 11}", "experiment.switch_probe"),
     ("controller: {step_size: -0.1}", "controller.step_size"),
+    ("controller: {stall_progress: 1.0}", "controller.stall_progress"),
+    ("controller: {stall_progress: -0.1}", "controller.stall_progress"),
+    ("controller: {stall_speed: -0.001}", "controller.stall_speed"),
 ])
 def test_bad_values_name_the_field(text, field):
     """Zero or negative sizes and an out-of-range switch probe are named in the error."""

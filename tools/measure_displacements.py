@@ -12,13 +12,20 @@ displacement phase:
   - commanded: the distance from the point that moves most (the target point
     with the largest commanded displacement) at the configuration commanded
     on the phase's first tick to its target;
+  - realisable: how far the damped least-squares solve over the joints the
+    space may move (the controller's `damping`) would carry that point, at
+    the commanded configuration, were all the commanded displacements asked
+    of it in one step (J J+ dx): what a rigid palm or a kinematic chain can do;
   - executed: how far the plant moved that point from the phase's first tick
     to its last (measured positions, in a context of the tool's own);
+  - the corner-speed scale: per tick, the fraction of the resolved-rate step
+    that `HandKinematics.limit_corner_speed` let through (1: not bound), its
+    median over the phase's ticks;
   - the palm origin's motion over the same ticks, and the phase's duration;
   - why the phase ended: collided (a region pressed harder than GUARD_FORCE),
     reached motion_tolerance, stalled (joint speed: the joints' command moved
     slower than STALL_JOINT_SPEED), stalled (progress: the largest point error
-    did not shrink by STALL_PROGRESS in STALL_TIME), or max_phase_time, in
+    did not shrink by controller.stall_progress in STALL_TIME), or max_phase_time, in
     that order when several hold on the last tick.
 
 The originals are put back after each run. To run it (a few minutes):
@@ -27,10 +34,12 @@ The originals are put back after each run. To run it (a few minutes):
         --steps 0.005,0.01,0.02 --json /tmp/displacements.json
 
 It prints a markdown table with one row per (experiment, step size) over the
-phases that had targets: their number, medians of the commanded and executed
-motion (mm) and of the palm origin's motion (mm), the duration (s) and the
-count of each end reason. Phases with no targets (a re-acquisition or a hold)
-are left out and counted in the notes under the table.
+phases that had targets: their number, medians of the commanded, realisable
+and executed motion (mm), of the palm origin's motion (mm), of the
+corner-speed scale, the duration (s) and the count of each end reason.
+Phases with no targets (a re-acquisition or a hold) are left out and counted
+in the notes under the table. `--scenario-text` measures another setting (for
+example `controller: {stall_progress: 0.0}`).
 """
 
 import argparse
@@ -42,6 +51,7 @@ import numpy as np
 
 from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.hand_model import HandKinematics
+from drake_wbgrasp.kinematics import damped_least_squares
 from drake_wbgrasp.phases import STALL_JOINT_SPEED, STALL_TIME, Phases
 from drake_wbgrasp.probe import Mode
 from drake_wbgrasp.scenario import load_scenario
@@ -50,13 +60,14 @@ from drake_wbgrasp.trial import TrialRunner
 
 #: The methods wrapped while a run is recorded, as (class, name).
 WRAPPED = ((Phases, "displace"), (Phases, "_stalled"), (Phases, "collided"),
-           (HandKinematics, "resolved_rate"), (SpeedLaws, "open_step"))
+           (HandKinematics, "resolved_rate"), (HandKinematics, "limit_corner_speed"),
+           (SpeedLaws, "open_step"))
 #: The end reasons of a phase with targets, in the table's order.
 REASONS = ("stalled (progress)", "stalled (joint speed)", "reached motion_tolerance",
            "collided", "max_phase_time", "unknown")
-COLUMNS = ("experiment", "step m", "n", "median commanded mm",
+COLUMNS = ("experiment", "step m", "n", "median commanded mm", "median realisable mm",
            "median executed mm (min-max)", "median palm origin mm",
-           "median duration s (max)", "end reasons")
+           "median corner-speed scale", "median duration s (max)", "end reasons")
 
 
 class DisplaceRecorder:
@@ -103,6 +114,14 @@ class DisplaceRecorder:
                 self._tick.update(collided=bool(out), max_force=float(np.max(tick.force)))
             return out
 
+        def limit_corner_speed(hk, qa, new, *args, **kwargs):
+            out = originals["limit_corner_speed"](hk, qa, new, *args, **kwargs)
+            if self._on:
+                asked = float(np.linalg.norm(new - qa))
+                self._tick["corner_scale"] = (
+                    float(np.linalg.norm(out - qa)) / asked if asked > 0.0 else 1.0)
+            return out
+
         def open_step(laws, s, qa):
             out = originals["open_step"](laws, s, qa)
             if self._on:
@@ -111,7 +130,7 @@ class DisplaceRecorder:
 
         def displace(phases, tick, s):
             if self._phase is None or self._phase["phase_start"] != s.phase_start:
-                self._begin(phases.hk, tick, s)
+                self._begin(phases, tick, s)
             self._tick.clear()
             self._on = True
             try:
@@ -119,13 +138,16 @@ class DisplaceRecorder:
             finally:
                 self._on = False
             self._phase["ticks"] += 1
+            if "corner_scale" in self._tick:
+                self._phase["corner_scales"].append(self._tick["corner_scale"])
             if new.mode != Mode.DISPLACE:
                 self.phases.append(self._finish(phases, tick))
                 self._phase = None
             return new
 
         return {"displace": displace, "_stalled": stalled, "collided": collided,
-                "resolved_rate": resolved_rate, "open_step": open_step}
+                "resolved_rate": resolved_rate, "limit_corner_speed": limit_corner_speed,
+                "open_step": open_step}
 
     def _at(self, hk: HandKinematics, q: np.ndarray, targets) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) the target points and (3,) the palm origin in the world at
@@ -140,7 +162,25 @@ class DisplaceRecorder:
         palm = hk.frame(hk.hand.palm_body_index).CalcPoseInWorld(context).translation()
         return np.array(points, dtype=float).reshape(-1, 3), np.array(palm, dtype=float)
 
-    def _begin(self, hk: HandKinematics, tick, s) -> None:
+    def _realisable(self, phases: Phases, s, targets, goal, p_command) -> np.ndarray:
+        """(N,) how far one damped least-squares solve over the space's
+        joints carries each target point toward its goal, at the commanded
+        configuration, m (J J+ dx: the linear part a rigid body can do)."""
+        if not targets:
+            return np.zeros(0)
+        hk = phases.hk
+        context = self._contexts[hk]
+        hk.plant.SetPositions(context, hk.kin.robot, hk.kin.full_positions(s.qa_command))
+        J = np.vstack([hk.kin.points_jacobian(context, hk.frame(t.body_index),
+                                              np.asarray(t.p_BQ).reshape(1, 3))
+                       for t in targets])
+        mask = phases.displace_mask(phases.spaces[s.space_index])
+        dx = (goal - p_command).reshape(-1)
+        moved = J[:, mask] @ damped_least_squares(J[:, mask], dx, phases.config.damping)
+        return np.linalg.norm(moved.reshape(-1, 3), axis=1)
+
+    def _begin(self, phases: Phases, tick, s) -> None:
+        hk = phases.hk
         targets = tuple(s.targets)
         p_command, _ = self._at(hk, hk.kin.full_positions(s.qa_command), targets)
         p_measured, palm = self._at(hk, tick.q, targets)
@@ -150,11 +190,13 @@ class DisplaceRecorder:
             kind = "after_return"  # the step taken again after RETURN_TO_BEST
         else:
             kind = "step"
+        goal = np.array([t.p_WQ_target for t in targets], dtype=float).reshape(-1, 3)
         self._phase = dict(
             phase_start=s.phase_start, kind=kind, decision=s.decision,
-            probes_done=int(s.probes_done), targets=targets,
-            goal=np.array([t.p_WQ_target for t in targets], dtype=float).reshape(-1, 3),
-            p_command=p_command, p_measured=p_measured, palm=palm, ticks=0)
+            probes_done=int(s.probes_done), targets=targets, goal=goal,
+            realisable=self._realisable(phases, s, targets, goal, p_command),
+            p_command=p_command, p_measured=p_measured, palm=palm, ticks=0,
+            corner_scales=[])
 
     def _finish(self, phases: Phases, tick) -> dict:
         phase, last = self._phase, self._tick
@@ -167,12 +209,15 @@ class DisplaceRecorder:
             end_s=float(tick.time), duration_s=elapsed, ticks=phase["ticks"],
             reason=end_reason(bool(targets), last, elapsed, phases.config),
             worst_end_m=last.get("worst", 0.0), max_force_end_n=last.get("max_force", 0.0),
-            palm_moved_m=float(np.linalg.norm(palm_end - phase["palm"])))
+            palm_moved_m=float(np.linalg.norm(palm_end - phase["palm"])),
+            corner_scale_median=(float(np.median(phase["corner_scales"]))
+                                 if phase["corner_scales"] else 1.0))
         if targets:
             commanded = np.linalg.norm(phase["goal"] - phase["p_command"], axis=1)
             i = int(np.argmax(commanded))
             record.update(
                 commanded_m=float(commanded[i]),
+                realisable_m=float(phase["realisable"][i]),
                 executed_m=float(np.linalg.norm(p_end[i] - phase["p_measured"][i])),
                 remaining_m=float(np.linalg.norm(phase["goal"][i] - p_end[i])))
         return record
@@ -195,11 +240,15 @@ def end_reason(has_targets: bool, last: dict, elapsed: float, config) -> str:
     return "unknown"
 
 
-def run_one(experiment: str, step: float, *, trial: int, probes: int, seed: int) -> dict:
-    """One trial of `experiment` at step size `step`, its displacements recorded."""
-    text = (f"seed: {seed}\nexperiment: {{probes: {probes}}}\n"
+def run_one(experiment: str, step: float, *, trial: int, probes: int, seed: int,
+            scenario_text: str = "") -> dict:
+    """One trial of `experiment` at step size `step` (over the scenario of
+    `scenario_text`, YAML), its displacements recorded."""
+    text = (f"seed: {seed}\n"
+            f"experiment: {{probes: {probes}, switch_probe: {max(1, probes // 2)}}}\n"
             f"controller: {{step_size: {step}}}\n")
-    runner = TrialRunner(load_scenario(text=text))
+    base = load_scenario(text=scenario_text) if scenario_text else None
+    runner = TrialRunner(load_scenario(scenario=base, text=text))
     recorder = DisplaceRecorder()
     with recorder.installed():
         result = runner.run(experiment, trial)
@@ -215,13 +264,14 @@ def table_row(run: dict) -> str:
     if not moving:
         return "| " + " | ".join(cells + ["-"] * (len(COLUMNS) - len(cells))) + " |"
     mm = {key: 1e3 * np.array([p[key] for p in moving])
-          for key in ("commanded_m", "executed_m", "palm_moved_m")}
+          for key in ("commanded_m", "realisable_m", "executed_m", "palm_moved_m")}
+    scale = np.array([p["corner_scale_median"] for p in moving])
     duration = np.array([p["duration_s"] for p in moving])
     reasons = collections.Counter(p["reason"] for p in moving)
     executed = mm["executed_m"]
-    cells += [f"{np.median(mm['commanded_m']):.2f}",
+    cells += [f"{np.median(mm['commanded_m']):.2f}", f"{np.median(mm['realisable_m']):.2f}",
               f"{np.median(executed):.2f} ({executed.min():.2f}-{executed.max():.2f})",
-              f"{np.median(mm['palm_moved_m']):.2f}",
+              f"{np.median(mm['palm_moved_m']):.2f}", f"{np.median(scale):.3f}",
               f"{np.median(duration):.3f} ({duration.max():.3f})",
               ", ".join(f"{reason} {reasons[reason]}" for reason in REASONS if reasons[reason])]
     return "| " + " | ".join(cells) + " |"
@@ -260,6 +310,9 @@ def main() -> None:
     parser.add_argument("--trial", type=int, default=0, help="the trial's index")
     parser.add_argument("--probes", type=int, default=8, help="experiment.probes")
     parser.add_argument("--seed", type=int, default=0, help="the scenario's seed")
+    parser.add_argument("--scenario-text", default="", metavar="YAML",
+                        help="scenario fields under the tool's own (for example "
+                             "'controller: {stall_progress: 0.0}')")
     parser.add_argument("--json", metavar="OUT", help="also write every phase's record here")
     args = parser.parse_args()
     experiments, steps = _list(str.strip, args.experiments), _list(float, args.steps)
@@ -272,7 +325,7 @@ def main() -> None:
     for experiment in experiments:
         for step in steps:
             runs.append(run_one(experiment, step, trial=args.trial, probes=args.probes,
-                                seed=args.seed))
+                                seed=args.seed, scenario_text=args.scenario_text))
             print(table_row(runs[-1]), flush=True)
             if args.json:
                 with open(args.json, "w") as file:

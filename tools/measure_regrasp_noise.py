@@ -11,7 +11,11 @@ never moved (docs/method.md, "Steps that converge"). To measure it:
     python tools/measure_regrasp_noise.py /tmp/noise
 
 It prints, per experiment, the pairs counted and the percentiles of |d error|
-(N^2), and the mean |d net force| (N), the floor of the probe-to-probe jump.
+(N^2), and the jump's floor: the mean |d net force| (N) between successive
+probes after probe 10, as report.md measures the jump
+(`experiments.outcomes.search_summary`), with the share of those pairs whose
+set of touching net-force regions changed and the share of the floor they
+carry (docs/method.md, "The jump and its floor").
 """
 
 import argparse
@@ -21,6 +25,9 @@ import itertools
 from pathlib import Path
 
 import numpy as np
+
+from drake_wbgrasp.experiments.outcomes import search_summary
+from drake_wbgrasp.scenario import load_scenario
 
 
 def main() -> None:
@@ -32,8 +39,9 @@ def main() -> None:
     trials = collections.defaultdict(list)
     for row in rows:
         trials[(row["experiment"], int(row["trial"]))].append(row)
+    metric_regions = load_scenario(filename=str(folder / "scenario.yaml")).metric_regions
     for experiment in sorted({key[0] for key in trials}):
-        d_error, d_force = [], []
+        d_error = []
         for (name, _), probes in sorted(trials.items()):
             if name != experiment:
                 continue
@@ -41,13 +49,14 @@ def main() -> None:
             for a, b in itertools.pairwise(probes):
                 if a["complete"] == "1" and b["complete"] == "1":
                     d_error.append(abs(float(b["error"]) - float(a["error"])))
-                d_force.append(abs(float(b["net_force"]) - float(a["net_force"])))
         d_error = np.array(d_error)
+        jump = search_summary(rows, experiment, metric_regions)
         print(f"{experiment}: {len(d_error)} pairs; |d error| median "
               f"{np.median(d_error):.4f}, 90th percentile {np.percentile(d_error, 90):.4f}, "
-              f"95th {np.percentile(d_error, 95):.4f} N^2; mean |d net force| "
-              f"{np.mean(d_force):.3f} N")
-
+              f"95th {np.percentile(d_error, 95):.4f} N^2; jump floor (mean |d net force| "
+              f"after probe 10) {jump['net_force_jump_mean']:.3f} N, touching set changed "
+              f"in {jump['contact_set_changed_share']:.3f} of the pairs, carrying "
+              f"{jump['jump_share_from_changed_sets']:.3f} of it")
 
 if __name__ == "__main__":
     main()

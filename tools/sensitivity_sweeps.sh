@@ -19,5 +19,11 @@ run R --grid "controller.assumed_radius=0.03,0.08"
 run threshold --grid "controller.contact_force_threshold=0.02,0.1"
 run radius --grid "object.radius=0.03,0.05"
 run seed --grid "seed=1"
-"$PY" tools/sensitivity_table.py "$OUT"/{L,step,model,R,threshold,radius,seed} > "$OUT/table.md"
+# The displacement's stall rule (docs/method.md, "Step"): the progress
+# fraction off, then a speed floor in its place.
+run stall --grid "controller.stall_progress=0.1,0.0"
+run stall_speed --grid "controller.stall_speed=0.001" \
+  --scenario-text "controller: {stall_progress: 0.0}"
+"$PY" tools/sensitivity_table.py "$OUT"/{L,step,model,R,threshold,radius,seed,stall,stall_speed} \
+  > "$OUT/table.md"
 echo "$OUT/table.md"

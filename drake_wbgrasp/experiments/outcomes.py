@@ -51,19 +51,31 @@ def _by_trial(rows: Iterable[Mapping], experiment: str) -> list[list[Mapping]]:
     return [sorted(v, key=lambda r: int(r["probe"])) for _, v in sorted(trials.items())]
 
 
-def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
+def _touching(row: Mapping, regions: frozenset | None) -> frozenset:
+    touching = frozenset(str(row.get("contacts", "")).split(";")) - {""}
+    return touching if regions is None else touching & regions
+
+
+def search_summary(rows: Iterable[Mapping], experiment: str,
+                   metric_regions: Sequence[str] | None = None) -> dict:
     """The search's behaviour in one experiment, over its successful trials'
     probes: share of complete probes, re-acquisitions, decisions, the moment
     law's share of the step (steps from the probe only), the mean change of
-    net force between successive probes after SAWTOOTH_FROM_PROBE, and how
-    often each fingertip touched in the thumb-fingers space's probes."""
+    net force between successive probes after SAWTOOTH_FROM_PROBE (the jump)
+    and how much of it comes from pairs whose set of touching regions of the
+    net force (`metric_regions`; all regions if None) changed, and how often
+    each fingertip touched in the thumb-fingers space's probes."""
     trials = _by_trial(rows, experiment)
     probes = [row for trial in trials for row in trial]
     steps = [row for row in probes if row.get("decision") == "step"
              and to_float(row.get("step_length")) > 0.0]
-    jumps = [abs(to_float(b["net_force"]) - to_float(a["net_force"]))
+    regions = None if metric_regions is None else frozenset(metric_regions)
+    pairs = [(abs(to_float(b["net_force"]) - to_float(a["net_force"])),
+              _touching(a, regions) != _touching(b, regions))
              for trial in trials for a, b in itertools.pairwise(trial)
              if int(b["probe"]) > SAWTOOTH_FROM_PROBE]
+    jumps = [jump for jump, _ in pairs]
+    changed = [jump for jump, differs in pairs if differs]
     distal = [row for row in probes if row.get("opposition_space") == "thumb_fingers"]
     return {
         "probes": len(probes),
@@ -73,6 +85,13 @@ def search_summary(rows: Iterable[Mapping], experiment: str) -> dict:
         "moment_share_median": _median(to_float(r.get("moment_share")) for r in steps),
         "step_length_median_m": _median(to_float(r.get("step_length")) for r in steps),
         "net_force_jump_mean": _mean(jumps),
+        # A unit force that comes or goes changes the net force by up to
+        # 2 N; with the same regions in touch only the contacts' normals and
+        # places change it (docs/method.md, "The jump and its floor").
+        "contact_set_changed_share": len(changed) / len(pairs) if pairs else math.nan,
+        "jump_share_from_changed_sets": (
+            sum(changed) / sum(jumps) if sum(jumps) > 0 else math.nan),
+        "jump_mean_same_set": _mean(jump for jump, differs in pairs if not differs),
         "fingertip_touch_share": {
             tip: _share(tip in str(r.get("contacts", "")).split(";") for r in distal)
             for tip in FINGERTIPS} if distal else {},
@@ -163,12 +182,12 @@ def hold_predictors(trial_rows: Iterable[Mapping], experiments: Sequence[str]) -
 
 
 def summaries(rows: Sequence[Mapping], trial_rows: Sequence[Mapping],
-              experiments: Sequence[str]) -> dict:
+              experiments: Sequence[str], metric_regions: Sequence[str] | None = None) -> dict:
     """{"search": {experiment: search_summary}, "grasps": {experiment:
     outcome_summary}, "hold_predictors": hold_predictors} for the
     experiments that ran."""
     ran = [name for name in EXPERIMENTS if name in experiments]
-    return {"search": {name: search_summary(rows, name) for name in ran},
+    return {"search": {name: search_summary(rows, name, metric_regions) for name in ran},
             "grasps": {name: outcome_summary(trial_rows, name) for name in ran},
             "hold_predictors": hold_predictors(trial_rows, ran)}
 
@@ -189,16 +208,23 @@ def search_lines(summary: Mapping) -> list[str]:
              "is `controller.step_size` times the search's step scale: no cap). "
              "The moment share is over the steps taken from a probe (not "
              "backtracks). The jump is the mean |change of net force| between "
-             f"successive probes after probe {SAWTOOTH_FROM_PROBE}.", "",
+             f"successive probes after probe {SAWTOOTH_FROM_PROBE}; \"set changed\" is "
+             "the share of those pairs whose set of touching regions of the net force "
+             "changed, and the share of the jump they carry (a unit force that comes "
+             "or goes; docs/method.md, \"The jump and its floor\").", "",
              "| experiment | probes | complete | re-acquisitions / probe | backtracks | "
-             "moment share (median) | step (median, mm) | jump (N) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "moment share (median) | step (median, mm) | jump (N) | set changed: pairs "
+             "/ jump | jump, same set (N) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in summary.get("search", {}).items():
         lines.append(
             f"| {name} | {s['probes']} | {_n(s['complete_share'])} | "
             f"{_n(s['reacquisitions_per_probe'])} | {_n(s['backtrack_share'])} | "
             f"{_n(s['moment_share_median'])} | "
-            f"{_n(s['step_length_median_m'] * 1000)} | {_n(s['net_force_jump_mean'])} |")
+            f"{_n(s['step_length_median_m'] * 1000)} | {_n(s['net_force_jump_mean'])} | "
+            f"{_n(s.get('contact_set_changed_share'))} / "
+            f"{_n(s.get('jump_share_from_changed_sets'))} | "
+            f"{_n(s.get('jump_mean_same_set'))} |")
     tips = {name: s["fingertip_touch_share"] for name, s in summary.get("search", {}).items()
             if s["fingertip_touch_share"]}
     if tips:

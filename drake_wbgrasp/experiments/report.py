@@ -101,7 +101,8 @@ def build_summary(
         physics_keys: the physics columns of trials.csv.
         experiments: the experiments that ran.
         scenario: the run's headline settings: seed, trials, probes,
-            switch_probe, object (its description, `objects.describe`).
+            switch_probe, object (its description, `objects.describe`), and
+            optionally metric_regions (the regions of the net force).
         figures: figure file names written.
         wall_s: the run's wall-clock time, s (of this session, if resumed).
         resumed_trials: how many trials were already done when this session
@@ -145,7 +146,7 @@ def build_summary(
         "claims": [dict(claim) for claim in claims],
         "physics": physics_summary(trial_rows, physics_keys, physics_limits),
         "experiments": per_experiment,
-        **outcomes.summaries(rows, trial_rows, experiments),
+        **outcomes.summaries(rows, trial_rows, experiments, scenario.get("metric_regions")),
         "figures": list(figures),
     }
 

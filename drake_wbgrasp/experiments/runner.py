@@ -372,7 +372,8 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
         physics_keys=writer.physics_keys, experiments=plan.experiments,
         scenario={"seed": plan.scenario.seed, "trials": plan.scenario.experiment.trials,
                   "probes": probes, "switch_probe": switch_probe,
-                  "object": headline},
+                  "object": headline,
+                  "metric_regions": list(plan.scenario.metric_regions)},
         figures=figures, wall_s=time.monotonic() - start,
         resumed_trials=len(plan.finished), physics_limits=physics_limits(plan.scenario))
     write_summary(out_dir / "summary.json", summary)
