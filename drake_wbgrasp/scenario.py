@@ -258,7 +258,8 @@ def validate_scenario(scenario: Scenario, *,
         _check_positive(f"controller.{name}", value)
         if not within(value):
             raise InputError(f"controller.{name}", repr(value), f"must be > 0 and {bound}")
-    if not 0.0 <= controller.stall_progress < 1.0:
+    _check_non_negative("controller.stall_progress", controller.stall_progress)
+    if not controller.stall_progress < 1.0:
         raise InputError("controller.stall_progress", repr(controller.stall_progress),
                          "must be >= 0 and < 1")
     if not _is_whole(scenario.seed) or scenario.seed < 0:

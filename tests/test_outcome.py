@@ -170,3 +170,20 @@ def test_the_jump_splits_into_pairs_whose_touching_set_changed():
     assert got["jump_mean_same_set"] == pytest.approx(0.15)
     # Every region counts when the run names none.
     assert search_summary(rows, "palmar")["contact_set_changed_share"] == pytest.approx(2 / 3)
+
+
+def test_the_search_table_renders_from_a_summary_read_back_from_json(tmp_path):
+    """A run with no step (step size 0) has NaN medians, which summary.json
+    stores as null: the table renders them as n/a, and no pairs give n/a."""
+    import json
+
+    from drake_wbgrasp.experiments.outcomes import search_lines, search_summary
+    from drake_wbgrasp.experiments.report import write_summary
+
+    rows = [{**_probe(p, 1.0, "pad_a;pad_b"), "step_length": "0"} for p in range(1, 4)]
+    summary = {"search": {"palmar": search_summary(rows, "palmar", ("pad_a", "pad_b"))}}
+    write_summary(tmp_path / "summary.json", summary)
+    back = json.loads((tmp_path / "summary.json").read_text())
+    assert back["search"]["palmar"]["step_length_median_m"] is None
+    row = next(line for line in search_lines(back) if line.startswith("| palmar"))
+    assert row.endswith("| n/a | n/a | n/a / n/a | n/a |"), row

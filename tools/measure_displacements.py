@@ -104,8 +104,10 @@ class DisplaceRecorder:
         def stalled(phases, tick, s, worst, speed):
             out = originals["_stalled"](phases, tick, s, worst, speed)
             if self._on:
+                config = phases.config
+                rule_on = config.stall_progress > 0.0 or config.stall_speed > 0.0
                 self._tick.update(stalled=bool(out[0]), by_speed=bool(speed < STALL_JOINT_SPEED),
-                                  by_progress=bool(tick.time - out[2] >= STALL_TIME))
+                                  by_progress=bool(rule_on and tick.time - out[2] >= STALL_TIME))
             return out
 
         def collided(phases, tick):

@@ -20,12 +20,12 @@ carry (docs/method.md, "The jump and its floor").
 
 import argparse
 import collections
-import csv
 import itertools
 from pathlib import Path
 
 import numpy as np
 
+from drake_wbgrasp.experiments.analysis import read_csv, select_ok
 from drake_wbgrasp.experiments.outcomes import search_summary
 from drake_wbgrasp.scenario import load_scenario
 
@@ -34,8 +34,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", help="a results folder of a step size 0 run")
     folder = Path(parser.parse_args().results)
-    with open(folder / "probes.csv", newline="") as file:
-        rows = list(csv.DictReader(file))
+    # The successful trials' probes, as report.md reads them.
+    rows = select_ok(read_csv(folder / "probes.csv"), read_csv(folder / "trials.csv"))
     trials = collections.defaultdict(list)
     for row in rows:
         trials[(row["experiment"], int(row["trial"]))].append(row)
@@ -57,6 +57,7 @@ def main() -> None:
               f"after probe 10) {jump['net_force_jump_mean']:.3f} N, touching set changed "
               f"in {jump['contact_set_changed_share']:.3f} of the pairs, carrying "
               f"{jump['jump_share_from_changed_sets']:.3f} of it")
+
 
 if __name__ == "__main__":
     main()

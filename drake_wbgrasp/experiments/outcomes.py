@@ -74,6 +74,7 @@ def search_summary(rows: Iterable[Mapping], experiment: str,
               _touching(a, regions) != _touching(b, regions))
              for trial in trials for a, b in itertools.pairwise(trial)
              if int(b["probe"]) > SAWTOOTH_FROM_PROBE]
+    pairs = [(jump, differs) for jump, differs in pairs if math.isfinite(jump)]
     jumps = [jump for jump, _ in pairs]
     changed = [jump for jump, differs in pairs if differs]
     distal = [row for row in probes if row.get("opposition_space") == "thumb_fingers"]
@@ -85,9 +86,10 @@ def search_summary(rows: Iterable[Mapping], experiment: str,
         "moment_share_median": _median(to_float(r.get("moment_share")) for r in steps),
         "step_length_median_m": _median(to_float(r.get("step_length")) for r in steps),
         "net_force_jump_mean": _mean(jumps),
-        # A unit force that comes or goes changes the net force by up to
-        # 2 N; with the same regions in touch only the contacts' normals and
-        # places change it (docs/method.md, "The jump and its floor").
+        # A unit force that comes or goes changes the net force's magnitude
+        # by up to 1 N; with the same regions in touch only the contacts'
+        # normals and places change it (docs/method.md, "The jump and its
+        # floor").
         "contact_set_changed_share": len(changed) / len(pairs) if pairs else math.nan,
         "jump_share_from_changed_sets": (
             sum(changed) / sum(jumps) if sum(jumps) > 0 else math.nan),
@@ -196,6 +198,11 @@ def _n(value, digits: int = 3) -> str:
     return format_number(value, digits)
 
 
+def _times(value, factor: float):
+    """value * factor, None (a NaN read back from summary.json) kept."""
+    return None if value is None else value * factor
+
+
 def search_lines(summary: Mapping) -> list[str]:
     """report.md's "How the search behaved"."""
     lines = ["", "## How the search behaved", "",
@@ -221,7 +228,7 @@ def search_lines(summary: Mapping) -> list[str]:
             f"| {name} | {s['probes']} | {_n(s['complete_share'])} | "
             f"{_n(s['reacquisitions_per_probe'])} | {_n(s['backtrack_share'])} | "
             f"{_n(s['moment_share_median'])} | "
-            f"{_n(s['step_length_median_m'] * 1000)} | {_n(s['net_force_jump_mean'])} | "
+            f"{_n(_times(s['step_length_median_m'], 1000))} | {_n(s['net_force_jump_mean'])} | "
             f"{_n(s.get('contact_set_changed_share'))} / "
             f"{_n(s.get('jump_share_from_changed_sets'))} | "
             f"{_n(s.get('jump_mean_same_set'))} |")
