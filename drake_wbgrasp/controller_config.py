@@ -52,9 +52,10 @@ class ControllerConfig:
             the best grasp) also ends when its largest point error has not
             shrunk by this fraction in `phases.STALL_TIME` (0.05 s); in
             [0, 1); 0 with stall_speed 0: never on progress, only on joint
-            speed, tolerance, a collision or max_phase_time (docs/method.md, "Step": at 0.1
-            the rule ends palmar displacements after 0.07 s, 6-8 % of
-            the commanded step executed).
+            speed, tolerance, a collision or max_phase_time
+            (docs/method.md, "Step": at 0.1 the rule ends palmar
+            displacements after 0.07 s, 6-8 % of the commanded step
+            executed).
         stall_speed: the same rule's floor as a speed, m/s: the worst error
             must shrink by at least stall_speed * STALL_TIME in STALL_TIME,
             whatever its size (0: no floor). The rule asks for the larger

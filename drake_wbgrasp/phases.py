@@ -33,10 +33,9 @@ from drake_wbgrasp.speed_laws import SpeedLaws
 # [ours] A resolved-rate motion that cannot get closer (the joints' command
 # moves less than this, rad/s) has reached its kinematic best: end it ...
 STALL_JOINT_SPEED = 0.02
-# ... or whose largest point error has not shrunk by
-# `controller.stall_progress` (a fraction; or `stall_speed` times STALL_TIME)
-# in STALL_TIME (s): meant for
-# targets that no motion meets together, whose least-squares compromise
+# ... or whose largest point error has not shrunk, in STALL_TIME (s), by
+# `controller.stall_progress` of itself or `stall_speed` * STALL_TIME: meant
+# for targets no motion meets together, whose least-squares compromise
 # damped least squares only creeps toward. Measured, it also ends a turn of
 # the palm that the corner-speed bound slows (docs/method.md, "Step").
 STALL_TIME = 0.05

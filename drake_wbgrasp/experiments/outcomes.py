@@ -52,6 +52,7 @@ def _by_trial(rows: Iterable[Mapping], experiment: str) -> list[list[Mapping]]:
 
 
 def _touching(row: Mapping, regions: frozenset | None) -> frozenset:
+    """The probe's regions in touch (its `contacts`), within `regions` if given."""
     touching = frozenset(str(row.get("contacts", "")).split(";")) - {""}
     return touching if regions is None else touching & regions
 
@@ -95,7 +96,7 @@ def search_summary(rows: Iterable[Mapping], experiment: str,
             sum(changed) / sum(jumps) if sum(jumps) > 0 else math.nan),
         "jump_mean_same_set": _mean(jump for jump, differs in pairs if not differs),
         "fingertip_touch_share": {
-            tip: _share(tip in str(r.get("contacts", "")).split(";") for r in distal)
+            tip: _share(tip in _touching(r, None) for r in distal)
             for tip in FINGERTIPS} if distal else {},
     }
 
