@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from drake_wbgrasp import bench
-from drake_wbgrasp.scenario import load_scenario
-from drake_wbgrasp.trial import TrialRunner
+from drake_wbgrasp.scenario.schema import load_scenario
+from drake_wbgrasp.trial.runner import TrialRunner
 
 SCENARIO = "experiment: {trials: 1, probes: 2, switch_probe: 1}"
 EXPERIMENT = "proximal-distal"
@@ -27,6 +27,8 @@ def dut(tmp_path_factory):
     return result, out
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_table_has_every_row(dut):
     """The table prints every row with a finite value, and bench.json holds the same."""
     result, out = dut
@@ -42,6 +44,8 @@ def test_table_has_every_row(dut):
     assert saved["summary"]["values"].keys() == result["summary"]["values"].keys()
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_measurements_are_plausible(dut):
     """Trials succeed, run in sim time, both worker counts ran the same trials."""
     result, _ = dut
@@ -60,12 +64,16 @@ def test_measurements_are_plausible(dut):
     assert job["closed_vs_logged_rad"] == 0.0
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_bench_replay_reproduces_the_closed_loop(dut):
     """The bench's replay ends at the closed loop's final robot positions."""
     result, _ = dut
     assert result["summary"]["values"]["replay_fidelity_rad"] < REPLAY_TOLERANCE_RAD
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_replay_has_no_python_systems_and_lagged_commands_are_detected():
     """The replay diagram is plant, scene graph and a TrajectorySource only; replayed
     on time it matches the closed loop, one step late it does not."""
@@ -126,3 +134,20 @@ def test_replay_commands_repeat_the_final_step_only_when_the_plant_took_it():
     for dut in (_run(5 * h + 0.002, True, 1), _run(5 * h, False, 0)):
         t, s, end = dut.replay_commands(times, samples, h)
         assert t is times and s is samples and end == dut.sim_s
+
+
+def test_the_smoke_timing_says_whether_the_run_kept_to_its_minute(monkeypatch, capsys):
+    """`--smoke` prints one line with the run's wall and CPU time and whether it kept to
+    README's minute (a wall time is the bench's to report, not a test's to assert); it
+    exits 1 when the run itself failed."""
+    from drake_wbgrasp.bench import command, smoke
+
+    fast = {"wall_s": 41.5, "cpu_s": 70.2, "status": 0, "budget_s": smoke.SMOKE_BUDGET_S,
+            "within_budget": True}
+    slow = {**fast, "wall_s": 75.0, "within_budget": False}
+    assert "41.5 s wall, 70.2 s CPU, exit 0: within README's 60 s" in smoke.format_smoke(fast)
+    assert ": NOT within README's 60 s" in smoke.format_smoke(slow)
+    for result, status in ((fast, 0), ({**slow, "status": 1}, 1)):
+        monkeypatch.setattr(command, "time_smoke_run", lambda result=result: result)
+        assert command.main(["--smoke"]) == status
+        assert capsys.readouterr().out.count("\n") == 1

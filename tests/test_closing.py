@@ -4,7 +4,7 @@ no touching segment further in (docs/method.md, "Close the fingers")."""
 import numpy as np
 import pytest
 
-from drake_wbgrasp.closing import WRAP_MIN_FRACTION, wrap_rates
+from drake_wbgrasp.grasp.closing import WRAP_MIN_FRACTION, wrap_rates
 
 RATES = np.array([4.0, 4.0])  # rad/s, a two-joint finger's closing rates
 

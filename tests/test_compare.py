@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 from test_experiments_command import ARGS, FakeRunners
 
 from drake_wbgrasp.experiments import cli, compare
@@ -84,6 +85,8 @@ def test_a_differing_verdict_exits_1(results, tmp_path, capsys):
     assert "Every claim's verdict agrees: no" in out
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_a_missing_folder_is_bad_input(results, tmp_path):
     completed = subprocess.run(
         [sys.executable, "-m", "drake_wbgrasp.experiments.compare", str(results),
@@ -91,3 +94,44 @@ def test_a_missing_folder_is_bad_input(results, tmp_path):
     assert completed.returncode == 2
     assert completed.stderr.startswith(f"error: folder: {tmp_path / 'none'}: ")
     assert completed.stdout == ""
+
+
+def test_a_compressed_probes_file_is_read_as_the_plain_one(results, tmp_path, capsys):
+    """A folder keeping probes.csv as probes.csv.gz (as docs/results does)
+    compares identical to its plain copy."""
+    import gzip
+
+    copy = tmp_path / "b"
+    shutil.copytree(results, copy)
+    plain = copy / "probes.csv"
+    with open(plain, "rb") as source, gzip.open(copy / "probes.csv.gz", "wb") as target:
+        target.write(source.read())
+    plain.unlink()
+    assert compare.main([str(results), str(copy)]) == 0
+    out = capsys.readouterr().out
+    counts = re.findall(r"^(\d+) of (\d+) columns identical$", out, re.MULTILINE)
+    assert len(counts) == 3 and all(same == total for same, total in counts), counts
+
+
+def test_the_committed_results_are_a_default_run_compare_can_check(tmp_path, capsys):
+    """docs/results holds a default run's files (probes.csv compressed, no
+    hold test): compare reads them, and against their own decompressed copy
+    finds every column identical and every verdict agreeing."""
+    import gzip
+    from pathlib import Path
+
+    committed = Path(__file__).resolve().parent.parent / "docs" / "results"
+    summary = json.loads((committed / "summary.json").read_text())
+    scenario = yaml.safe_load((committed / "scenario.yaml").read_text())
+    assert scenario["hold_test"]["enabled"] is False and summary["world"] == "hydroelastic"
+    assert summary["trials_total"] == 120 and summary["trials_failed"] == 0
+    copy = tmp_path / "plain"
+    copy.mkdir()
+    for name in ("trials.csv", "summary.json"):
+        shutil.copy(committed / name, copy / name)
+    with gzip.open(committed / "probes.csv.gz", "rb") as source:
+        (copy / "probes.csv").write_bytes(source.read())
+    assert compare.main([str(committed), str(copy)]) == 0
+    out = capsys.readouterr().out
+    assert "only in A: 0, only in B: 0" in out
+    assert "Every claim's verdict agrees: yes" in out

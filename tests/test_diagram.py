@@ -6,16 +6,17 @@ import itertools
 import numpy as np
 import pytest
 
-from drake_wbgrasp.diagram import build_grasp_diagram
-from drake_wbgrasp.scenario import load_scenario
-from drake_wbgrasp.trial import TrialRunner
+from drake_wbgrasp.scenario.schema import load_scenario
+from drake_wbgrasp.trial.diagram import build_grasp_diagram
+from drake_wbgrasp.trial.result import PHYSICS_KEYS, PROBE_ROW_KEYS
+from drake_wbgrasp.trial.runner import TrialRunner
 
 SCENARIO = """
 experiment: {trials: 1, probes: 3, switch_probe: 2}
 """
 
-NAMES = ("plant", "scene_graph", "tactile_sensor", "grasp_controller", "sequencer",
-         "probe_logger")
+NAMES = ("station", "grasp_controller", "sequencer", "probe_logger")
+STATION_NAMES = ("plant", "scene_graph", "tactile_sensor")
 
 
 @pytest.fixture(scope="module")
@@ -33,37 +34,51 @@ def _connections(diagram):
 
 
 def test_named_subsystems(dut):
-    """Plant, scene graph, sensor, controller, sequencer and logger are there by name."""
+    """Station, controller, sequencer and logger are there by name; the station holds the
+    plant, the scene graph and the tactile sensor."""
     for name in NAMES:
         assert dut.diagram.HasSubsystemNamed(name), name
+    station = dut.diagram.GetSubsystemByName("station")
+    assert station is dut.station.diagram
+    for name in STATION_NAMES:
+        assert station.HasSubsystemNamed(name), name
 
 
 def test_connections_of_the_control_loop(dut):
-    """Plant -> sensor -> controller -> plant; controller <-> sequencer; controller -> logger."""
+    """Station -> controller -> station by the station's port names; controller <->
+    sequencer; controller and station -> logger. Inside the station: plant -> sensor."""
     c = _connections(dut.diagram)
-    assert c[("tactile_sensor", "contact_results")] == ("plant", "contact_results")
     for port in ("force", "position", "normal"):
-        assert c[("grasp_controller", f"tactile_{port}")] == ("tactile_sensor", port)
-    assert c[("grasp_controller", "robot_state")] == ("plant", "hand_arm_state")
-    assert c[("plant", "hand_arm_desired_state")] == ("grasp_controller", "desired_state")
+        assert c[("grasp_controller", f"tactile_{port}")] == ("station", f"tactile_{port}")
+    assert c[("grasp_controller", "robot_state")] == ("station", "robot_state")
+    assert c[("station", "desired_state")] == ("grasp_controller", "desired_state")
     assert c[("grasp_controller", "active_space")] == ("sequencer", "active_space")
     assert c[("sequencer", "probes_done")] == ("grasp_controller", "probes_done")
     assert c[("probe_logger", "last_probe")] == ("grasp_controller", "last_probe")
-    assert c[("probe_logger", "query_object")] == ("scene_graph", "query")
+    assert c[("probe_logger", "query_object")] == ("station", "query_object")
+    assert c[("probe_logger", "untracked_contacts")] == ("station", "untracked_contacts")
+    inside = _connections(dut.station.diagram)
+    assert inside[("tactile_sensor", "contact_results")] == ("plant", "contact_results")
 
 
 def test_controller_acts_only_through_the_desired_state(dut):
-    """The only plant input fed by a non-geometry system is the robot's desired state."""
+    """The station's one input is the robot's desired state, and inside it the only
+    plant input fed by another system is the scene graph's query; the controller reads
+    the station's robot state and tactile ports only (never the query object)."""
     c = _connections(dut.diagram)
-    plant_inputs = {port: source for (system, port), source in c.items() if system == "plant"}
-    assert set(plant_inputs) == {"geometry_query", "hand_arm_desired_state"}
-    # And the controller does not see the object: none of its inputs comes
-    # from the scene graph or from the plant's object state.
-    for (system, port), (source, _) in c.items():
+    station = dut.station.diagram
+    assert [station.get_input_port(i).get_name()
+            for i in range(station.num_input_ports())] == ["desired_state"]
+    inside = _connections(station)
+    plant_inputs = {port: source for (system, port), source in inside.items()
+                    if system == "plant"}
+    assert set(plant_inputs) == {"geometry_query"}
+    for (system, port), (source, source_port) in c.items():
         if system == "grasp_controller":
-            assert source in ("plant", "tactile_sensor", "sequencer"), (port, source)
-            if source == "plant":
-                assert port == "robot_state"
+            assert source in ("station", "sequencer"), (port, source)
+            if source == "station":
+                assert source_port in ("robot_state", "tactile_force", "tactile_position",
+                                       "tactile_normal"), port
 
 
 def test_exported_ports(dut):
@@ -74,11 +89,17 @@ def test_exported_ports(dut):
             "active_space", "robot_state", "controller_mode"} <= names
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_a_short_trial_logs_every_probe_with_the_schedule():
-    """Three probes run; probes 1-2 palmar, 3 thumb-fingers; times increase; physics sane."""
+    """Three probes run; probes 1-2 palmar, 3 thumb-fingers; times increase; physics sane;
+    each row has exactly the column list and the physics watch its keys (the fakes' rows
+    are tied to these: test_fakes.py)."""
     runner = TrialRunner(load_scenario(text=SCENARIO))
     result = runner.run("proximal-distal", 0)
     assert result.status == "ok", result.message
+    assert all(tuple(row) == PROBE_ROW_KEYS for row in result.probes)
+    assert tuple(result.physics) == PHYSICS_KEYS
     assert [row["probe"] for row in result.probes] == [1, 2, 3]
     assert [row["opposition_space"] for row in result.probes] == [
         "palmar", "palmar", "thumb_fingers"]
@@ -98,7 +119,7 @@ def _run_recording(monkeypatch, scenario_text: str, experiment: str, recorder):
     calls. Returns (runner, result)."""
     from pydrake.systems.framework import EventStatus
 
-    import drake_wbgrasp.trial as trial_module
+    import drake_wbgrasp.trial.runner as trial_module
 
     class Recording(trial_module.Simulator):
         def __init__(self, diagram, context):
@@ -112,13 +133,15 @@ def _run_recording(monkeypatch, scenario_text: str, experiment: str, recorder):
     return runner, runner.run(experiment, 0)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_hand_opens_on_during_a_palmar_displacement_only(monkeypatch):
     """After a palmar probe the displacement starts before the hand is open and the hand
     opens on during it, ending open; after a thumb-fingers probe (whose displacement moves
     the hand) the lift ends only once the hand is open. Read from the controller's state at
     every plant step of a real trial; the lifts of a re-acquisition (a palm pad missing at
     sensing: let go, no displacement) are palmar lifts too."""
-    from drake_wbgrasp.probe import Mode
+    from drake_wbgrasp.controller.probe import Mode
 
     states = []
     runner, result = _run_recording(
@@ -172,9 +195,9 @@ def test_proximal_to_distal_order_from_the_kinematic_tree():
     """On the real hand-arm the palm is shallower than the fingertips: palmar runs first."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_wbgrasp.diagram import experiment_schedule
-    from drake_wbgrasp.opposition import region_depths_from_plant
-    from drake_wbgrasp.scene import add_scene
+    from drake_wbgrasp.grasp.opposition import region_depths_from_plant
+    from drake_wbgrasp.station.scene import add_scene
+    from drake_wbgrasp.trial.diagram import experiment_schedule
 
     scenario = load_scenario(text=SCENARIO)
     scene = add_scene(DiagramBuilder(), scenario)
@@ -195,7 +218,7 @@ def test_closing_levers_match_finite_differences(dut):
     turn the joint by h and take the largest corner displacement over h."""
     from pydrake.multibody.tree import BodyIndex
 
-    from drake_wbgrasp.controller import closing_levers
+    from drake_wbgrasp.controller.grasp_controller import closing_levers
 
     kin, hand = dut.kinematics, dut.hand
     plant = kin.plant
@@ -232,7 +255,7 @@ def test_generated_joint_rates_respect_corner_speeds_and_velocity_limits(dut):
     """Closing never moves a tactile corner faster than finger_tip_speed, the fast return
     never faster than finger_return_tip_speed, and no generated rate exceeds the model's
     velocity limit (which the plant does not enforce)."""
-    from drake_wbgrasp.controller import closing_levers
+    from drake_wbgrasp.controller.grasp_controller import closing_levers
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
     config = load_scenario(text=SCENARIO).controller
@@ -281,7 +304,7 @@ def test_return_plan_follows_the_hands_own_motion(dut):
     (forward kinematics): zero when nothing moved; after a 0.2 rad wrist turn and a
     displacement of the index's middle joint, the corners' displacement (centimetres); the
     index's middle joint alone gives the index's joints a zone and no other finger one."""
-    from drake_wbgrasp.probe import ControllerState, Mode
+    from drake_wbgrasp.controller.probe import ControllerState, Mode
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
     scratch = controller.hk.scratch
@@ -323,7 +346,7 @@ def test_fast_return_speed_is_held_by_the_sensed_tangent_planes(dut):
     corner's share of its reach (clearance beyond the margin) covers the command's lead over
     the measured joint plus the tick's step (corner levers from forward kinematics), a lead
     takes the step down by as much, and no rate exceeds the model's velocity limit."""
-    from drake_wbgrasp.probe import ControllerState, Mode, ProbeSnapshot
+    from drake_wbgrasp.controller.probe import ControllerState, Mode, ProbeSnapshot
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
     config, scratch = controller.phases.config, controller.hk.scratch
@@ -391,8 +414,8 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
     the ramp off every step is at finger_open_speed."""
     import dataclasses
 
-    from drake_wbgrasp.probe import ControllerState, Mode
-    from drake_wbgrasp.speed_laws import SpeedLaws
+    from drake_wbgrasp.controller.probe import ControllerState, Mode
+    from drake_wbgrasp.controller.speed_laws import SpeedLaws
 
     controller, kin, hand = dut.controller, dut.kinematics, dut.hand
     config, dt = controller.phases.config, controller.phases.config.period
@@ -437,6 +460,8 @@ def test_hand_opening_starts_and_ends_at_the_closing_rate(dut):
     np.testing.assert_allclose(np.abs(qa - sensed)[closing][wide], rate_open[wide] * dt)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_state_output_ports_follow_the_controller_state(monkeypatch):
     """desired_state and probes_done are state output ports (no Python call per plant
     step): at every step of a real trial they hold the state's command, its rate over the

@@ -13,8 +13,12 @@ import pytest
 
 from drake_wbgrasp.experiments import analysis, columns, report
 from drake_wbgrasp.experiments.claims import CLAIMS, compute_claims, describe_claims
+from drake_wbgrasp.trial.result import PHYSICS_KEYS
 
 # --- Hand-made rows. -----------------------------------------------------------------
+
+
+PALM_PADS = "palm_thumb_base;palm_finger_base"
 
 
 def make_rows(experiment, forces, moments, contacts=None):
@@ -26,7 +30,7 @@ def make_rows(experiment, forces, moments, contacts=None):
                 "experiment": experiment, "trial": str(trial), "probe": str(k + 1),
                 "opposition_space": "palmar", "net_force": repr(float(force)),
                 "net_moment": repr(float(moment)), "n_contacts": "4",
-                "contacts": (contacts or {}).get((trial, k + 1), "palm_thenar;palm_base"),
+                "contacts": (contacts or {}).get((trial, k + 1), PALM_PADS),
                 "space_net_force": "", "space_net_moment": "", "error": "",
                 "sim_time": "",
             })
@@ -47,7 +51,7 @@ def paper_like_rows():
     distal_moment = [[0.04, 0.03, 0.02, 0.015]] * 40
     combined_force = [[3.0, 1.0, 0.95, 0.9]] * 40
     combined_moment = [[0.04, 0.04, 0.02, 0.01]] * 40
-    contacts = {(5, PROBES): "palm_thenar;index_tip;ring_proximal"}
+    contacts = {(5, PROBES): "palm_thumb_base;index_distal;ring_proximal"}
     return (make_rows("palmar", palmar_force, palmar_moment)
             + make_rows("thumb-fingers", distal_force, distal_moment, contacts)
             + make_rows("proximal-distal", combined_force, combined_moment))
@@ -86,7 +90,7 @@ def test_claims_hold_on_paper_like_rows():
     assert abs(claims["C2"]["paired_t"]) < 2.0
     assert claims["C3"]["ratio"] == pytest.approx(0.015 / 0.04)
     assert claims["C4"]["stuck_trials"] == [5, 7]
-    assert claims["C4"]["example_final_contacts"] == "palm_thenar;index_tip;ring_proximal"
+    assert claims["C4"]["example_final_contacts"] == "palm_thumb_base;index_distal;ring_proximal"
     assert claims["C5"]["holds_force"] and claims["C5"]["holds_moment"]
     assert claims["C5"]["moment_ratio"] == pytest.approx(0.25)
     assert claims["C6"]["success_share"]["proximal-distal"] == 1.0
@@ -152,25 +156,26 @@ def test_paired_t():
 
 
 def test_physics_summary():
-    """max_* keys take the maximum, min_* the minimum, counts are summed."""
+    """max_* keys take the maximum, min_* the minimum, counts are summed; the report
+    describes every physics key the runner writes (`trial.result.PHYSICS_KEYS`)."""
     trial_rows = [
         {"experiment": "palmar", "trial": "0", "max_penetration_m": "0.001",
-         "min_joint_limit_margin_rad": "0.2", "non_tactile_contacts": "1"},
+         "min_joint_limit_margin_rad": "0.2", "untracked_contacts": "1"},
         {"experiment": "palmar", "trial": "1", "max_penetration_m": "0.003",
-         "min_joint_limit_margin_rad": "0.05", "non_tactile_contacts": "2"},
+         "min_joint_limit_margin_rad": "0.05", "untracked_contacts": "2"},
         {"experiment": "palmar", "trial": "2", "max_penetration_m": "",
-         "min_joint_limit_margin_rad": "", "non_tactile_contacts": ""},
+         "min_joint_limit_margin_rad": "", "untracked_contacts": ""},
     ]
-    dut = {entry["key"]: entry for entry in report.physics_summary(
-        trial_rows, ["max_penetration_m", "min_joint_limit_margin_rad",
-                     "non_tactile_contacts"])}
+    assert tuple(report.PHYSICS_DESCRIPTIONS) == PHYSICS_KEYS
+    dut = {entry["key"]: entry for entry in report.physics_summary(trial_rows, PHYSICS_KEYS)}
     assert dut["max_penetration_m"]["value"] == 0.003
     assert dut["max_penetration_m"]["worst_trial"] == "palmar/1"
     assert dut["min_joint_limit_margin_rad"]["value"] == 0.05
-    assert dut["non_tactile_contacts"]["value"] == 3.0
-    assert dut["non_tactile_contacts"]["n_trials"] == 2
-    assert dut["non_tactile_contacts"]["n_nonzero"] == 2
+    assert dut["untracked_contacts"]["value"] == 3.0
+    assert dut["untracked_contacts"]["n_trials"] == 2
+    assert dut["untracked_contacts"]["n_nonzero"] == 2
     assert "penetration" in dut["max_penetration_m"]["description"]
+    assert "not a tactile region" in dut["untracked_contacts"]["description"]
 
 
 def test_the_registry_words_every_claim_and_is_what_runs():
@@ -189,6 +194,8 @@ def test_the_registry_words_every_claim_and_is_what_runs():
             assert name in table
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_the_analysis_needs_no_drake():
     """The analysis modules and the compare command import without pydrake."""
     code = ("import sys; import drake_wbgrasp.experiments.compare, "

@@ -12,20 +12,22 @@ import random
 import subprocess
 import sys
 
+import fakes
 import numpy as np
 import pytest
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
-from drake_wbgrasp.experiments import analysis, cli, columns, records, runner
-from drake_wbgrasp.scenario import load_scenario, scenario_to_yaml
-from drake_wbgrasp.trial import TrialResult
+from drake_wbgrasp.experiments import analysis, cli, columns, outcomes, records, runner
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.scenario.schema import load_scenario, scenario_to_yaml
 
 FAILED_JOB = ("thumb-fingers", 1)
 FAILED_FORCE = 99.0  # only the failed trial has it: must not reach the figures
 
 
 class FakeTrialRunner:
-    """Deterministic in (seed, experiment, trial); thumb-fingers trial 1 fails."""
+    """Deterministic in (seed, experiment, trial); thumb-fingers trial 1 fails. Its rows
+    and physics are the real ones' fields (`fakes`): every probe in the space the real
+    schedule gives it, touching the space's regions (a fingertip now and then not)."""
 
     def __init__(self, scenario, calls: list, stop_after: int | None):
         self.scenario = scenario
@@ -37,37 +39,28 @@ class FakeTrialRunner:
         self._calls.append((experiment, trial))
         rng = np.random.default_rng(
             [self.scenario.seed, EXPERIMENTS.index(experiment), trial])
-        probes = self.scenario.experiment.probes
-        switch = self.scenario.experiment.switch_probe
         rows = []
-        for probe in range(1, probes + 1):
+        for probe in range(1, self.scenario.experiment.probes + 1):
+            space = fakes.space_of_probe(self.scenario, experiment, probe)
             force = 2.0 * math.exp(-probe / 2.0) + 0.3 * rng.random()
-            moment = 0.05 * (0.4 if experiment != "palmar" and probe > switch else 1.0)
-            rows.append({
-                "probe": probe,
-                "opposition_space": ("palmar" if experiment == "palmar" or (
-                    experiment == "proximal-distal" and probe <= switch)
-                    else "thumb-fingers"),
-                "net_force": force, "net_moment": moment * (1 + 0.1 * rng.random()),
-                "contacts": "palm_thenar;palm_base;thumb_tip", "n_contacts": 3,
-                "space_net_force": force / 2, "space_net_moment": moment / 2,
-                "error": force**2 + moment**2, "sim_time": 0.5 * probe,
-            })
+            moment = 0.05 * (0.4 if space.name == "thumb_fingers" else 1.0)
+            contacts, missing = fakes.touching(space, rng)
+            rows.append(fakes.probe_row(
+                probe, space.name, net_force=force,
+                net_moment=moment * (1 + 0.1 * rng.random()), contacts=contacts,
+                missing=missing, space_net_force=force / 2, space_net_moment=moment / 2,
+                error=force**2 + moment**2, sim_time=0.5 * probe))
         status, message = "ok", ""
         if (experiment, trial) == FAILED_JOB:
             status, message = "failed", "simulation diverged at probe 3"
             rows = rows[:2]
             for row in rows:
                 row["net_force"] = FAILED_FORCE
-        return TrialResult(
-            experiment=experiment, trial=trial, status=status, message=message,
-            wall_s=float(rng.random()),
-            initial_condition={"yaw_deg": 360 * rng.random(),
-                               "tilt_x_deg": 10 * rng.random(), "tilt_y_deg": 0.0},
-            physics={"max_penetration_m": 0.001 * rng.random(),
-                     "min_joint_limit_margin_rad": 0.1 + rng.random(),
-                     "non_tactile_contacts": int(rng.integers(0, 3))},
-            probes=rows)
+        return fakes.result(self.scenario, experiment, trial, rows, wall_s=float(rng.random()),
+                            status=status, message=message,
+                            max_penetration_m=0.001 * rng.random(),
+                            min_joint_limit_margin_rad=0.1 + rng.random(),
+                            untracked_contacts=int(rng.integers(0, 3)))
 
 
 class FakeRunners:
@@ -156,7 +149,7 @@ def test_layers_name_then_file_then_text_then_options(tmp_path, capsys):
     assert status == 1  # the fake's thumb-fingers trial 1 fails
     scenario = load_scenario(filename=str(out_dir / "scenario.yaml"))
     assert (scenario.seed, scenario.experiment.trials, scenario.experiment.probes,
-            scenario.experiment.switch_probe, scenario.cylinder.radius) == (7, 2, 6, 3, 0.03)
+            scenario.experiment.switch_probe, scenario.object.radius) == (7, 2, 6, 3, 0.03)
     manifest = json.loads((out_dir / records.RECORD_DIR / records.MANIFEST).read_text())
     assert manifest["experiments"] == ["palmar", "thumb-fingers"]
 
@@ -221,8 +214,9 @@ def test_run_writes_every_output(tmp_path, capsys):
     with open(out_dir / "trials.csv", newline="") as stream:
         header = next(csv.reader(stream))
     assert header == ["experiment", "trial", "status", "message", "yaw_deg",
-                      "tilt_x_deg", "tilt_y_deg", "max_penetration_m",
-                      "min_joint_limit_margin_rad", "non_tactile_contacts", "wall_s"]
+                      "tilt_x_deg", "tilt_y_deg", "offset_along_m", "offset_across_m",
+                      "start_raise_m", "max_penetration_m", "min_joint_limit_margin_rad",
+                      "untracked_contacts", "wall_s"]
     trial_rows = analysis.read_csv(out_dir / "trials.csv")
     failed = [row for row in trial_rows if row["status"] != "ok"]
     assert [(row["experiment"], row["trial"], row["status"]) for row in failed] == [
@@ -237,6 +231,17 @@ def test_run_writes_every_output(tmp_path, capsys):
     assert max(summary["experiments"]["thumb-fingers"]["per_probe"]["net_force_mean"]) < 3
     assert [claim["id"] for claim in summary["claims"]] == [
         "C1", "C2", "C3", "C4", "C5", "C6"]
+    # How often each fingertip touched in the thumb-fingers space's probes of the
+    # successful trials, as probes.csv says (palmar has none).
+    ok = {(row["experiment"], row["trial"]) for row in trial_rows if row["status"] == "ok"}
+    for experiment in EXPERIMENTS:
+        distal = [row["contacts"].split(";") for row in probe_rows
+                  if row["experiment"] == experiment and row["opposition_space"] == "thumb_fingers"
+                  and (row["experiment"], row["trial"]) in ok]
+        shares = summary["search"][experiment]["fingertip_touch_share"]
+        assert shares == {tip: sum(tip in contacts for contacts in distal) / len(distal)
+                          for tip in outcomes.FINGERTIPS} if distal else shares == {}
+    assert 0.0 < min(summary["search"]["thumb-fingers"]["fingertip_touch_share"].values()) < 1.0
     assert summary["scenario"] == {"seed": 11, "trials": 3, "probes": 6,
                                    "switch_probe": 3,
                                    "object": "cylinder, radius 4 cm, length 30 cm",
@@ -245,7 +250,8 @@ def test_run_writes_every_output(tmp_path, capsys):
     report = (out_dir / "report.md").read_text()
     for text in ("| claim | paper's words | paper reports | measured | holds |",
                  "N·in", "simulation diverged at probe 3", "max_penetration_m",
-                 "(fig3a.png)", "(compare.png)", "```yaml\nseed: 11\n"):
+                 "(fig3a.png)", "(compare.png)", "```yaml\nseed: 11\n",
+                 "Fingertips in touch in the thumb-fingers space's probes"):
         assert text in report, text
     assert (out_dir / "scenario.yaml").read_text() == scenario_to_yaml(load_scenario(
         text="seed: 11\nexperiment: {trials: 3, probes: 6, switch_probe: 3}"))
@@ -353,6 +359,8 @@ def test_the_viewer_options_choose_the_runner_factory():
     assert hash(dut) == hash(dataclasses.replace(dut))  # a worker cache key
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_a_folder_another_process_is_writing_is_refused(tmp_path, capsys):
     """While another process holds the run's lock, the folder is bad input."""
     out_dir = tmp_path / "out"

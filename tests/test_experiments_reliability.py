@@ -27,7 +27,7 @@ import pytest
 
 from drake_wbgrasp.experiments import analysis, cli, columns, records, runner
 from drake_wbgrasp.experiments.simulation import TrialRunners
-from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.scenario.schema import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_ARGS = ["palmar", "--trials", "3", "--probes", "3", "--switch-probe", "2",
@@ -305,6 +305,8 @@ def test_bad_input_without_dask_installed(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_folder_of_another_run_is_refused_and_says_how(reference, tmp_path, capsys):
     """Another scenario, other experiments, or this run without --resume: refused,
     saying how to resume it, discard it, or choose another folder."""
@@ -362,6 +364,8 @@ class FaultyRunners(TrialRunners):
         return FaultyRunner(super().__call__(scenario_yaml))
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_failing_trials_are_recorded_left_out_and_counted(tmp_path, capsys):
     out_dir = tmp_path / "out"
     status = cli.main([*REFERENCE_ARGS, "--workers", "1", "--out", str(out_dir)],
@@ -384,6 +388,8 @@ def test_failing_trials_are_recorded_left_out_and_counted(tmp_path, capsys):
     assert "2 of 3 trials failed" in report and "injected fault" in report
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_physics_invariant_fails_trials_through_the_real_path(tmp_path, capsys):
     """A penetration bound no trial can keep: every trial fails its invariant in
     the simulation, with the reason and the measured penetration recorded."""
@@ -432,6 +438,8 @@ class DyingRunners(TrialRunners):
         return _DyingRunner(super().__call__(scenario_yaml))
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_a_killed_worker_is_replaced_and_its_trial_rerun(reference, tmp_path, capsys,
                                                          monkeypatch):
     monkeypatch.setenv("WBGRASP_TEST_DIE_ONCE", str(tmp_path / "died"))
@@ -445,6 +453,8 @@ def test_a_killed_worker_is_replaced_and_its_trial_rerun(reference, tmp_path, ca
     assert_same_results(out_dir, reference)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_a_trial_that_keeps_killing_its_worker_is_lost_then_resumed(
         reference, tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("WBGRASP_TEST_DIE_ONCE", raising=False)
@@ -466,6 +476,8 @@ def test_a_trial_that_keeps_killing_its_worker_is_lost_then_resumed(
 # --- Interruptions and --resume. ----------------------------------------------------
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_killed_run_keeps_finished_trials_and_resume_matches(reference, tmp_path, capsys):
     """SIGKILL after a trial is recorded: the files are whole, and --resume
     finishes the run with the same files as an uninterrupted run."""
@@ -511,6 +523,8 @@ def test_a_signal_while_a_pool_waits_is_held_and_raised_where_no_lock_is_held():
         signal.signal(signal.SIGTERM, previous)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_sigterm_stops_workers_keeps_trials_and_resume_matches(reference, tmp_path, capsys):
     """SIGTERM with 2 workers: exit 143 with the command that resumes, no worker
     left running, finished trials kept; --resume gives the same files."""
@@ -538,6 +552,8 @@ def test_sigterm_stops_workers_keeps_trials_and_resume_matches(reference, tmp_pa
     assert_same_results(out_dir, reference)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_resume_of_a_finished_run_runs_nothing(reference, tmp_path, capsys):
     out_dir = tmp_path / "out"
     shutil.copytree(reference, out_dir)
@@ -551,6 +567,8 @@ def test_resume_of_a_finished_run_runs_nothing(reference, tmp_path, capsys):
 # --- Determinism. -----------------------------------------------------------------
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_two_workers_give_the_same_files_as_one(reference, tmp_path, capsys):
     out_dir = tmp_path / "out"
     assert cli.main([*REFERENCE_ARGS, "--workers", "2", "--out", str(out_dir)]) == 0
@@ -564,6 +582,8 @@ def test_two_workers_give_the_same_files_as_one(reference, tmp_path, capsys):
     assert "sim_time" in columns.PROBE_COLUMNS  # simulated, hence deterministic
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_files(reference, tmp_path, capsys, monkeypatch):
     distributed = pytest.importorskip(
         "dask.distributed", reason="dask.distributed is not installed (the dask extra)")
@@ -581,6 +601,8 @@ def test_dask_local_cluster_gives_the_same_files(reference, tmp_path, capsys, mo
 # --- Physical sanity, reported. ---------------------------------------------------
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_each_trial_records_and_the_report_summarises_physics(reference):
     header, rows = read_trials(reference / "trials.csv")
     checks = ("max_penetration_m", "min_joint_limit_margin_rad", "untracked_contacts")

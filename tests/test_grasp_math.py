@@ -8,7 +8,7 @@ a sphere (where the local-sphere force model is exact), a cylinder and a plane
 import numpy as np
 import pytest
 
-from drake_wbgrasp import grasp_math, opposition
+from drake_wbgrasp.grasp import grasp_math, opposition
 
 # Cylinder of the paper's experiments [paper §5]: radius 4 cm.
 RADIUS = 0.04

@@ -13,8 +13,8 @@ import pytest
 from scipy.optimize import minimize
 from scipy.spatial import ConvexHull
 
-from drake_wbgrasp import grasp_quality
-from drake_wbgrasp.grasp_quality import (
+from drake_wbgrasp.grasp import grasp_quality
+from drake_wbgrasp.grasp.grasp_quality import (
     epsilon_l1,
     epsilon_linf,
     force_closure,
@@ -247,8 +247,16 @@ def dexnet_epsilon_l1(wrenches: np.ndarray) -> float:
     if np.max(hull.equations[:, -1]) > 0:
         return 0.0
     best = np.inf
-    for simplex in hull.simplices:
-        vertices = points[simplex]
+    # A facet's simplex is no nearer than its plane: the facets are visited
+    # nearest plane first, and once a plane lies farther than the best
+    # simplex so far no later facet can be nearer (the same minimum as
+    # solving every facet's QP, in a handful of QPs).
+    planes = -hull.equations[:, -1]
+    for facet in np.argsort(planes):
+        if planes[facet] >= best:
+            break
+        vertices = points[hull.simplices[facet]]
+        simplex = hull.simplices[facet]
 
         def norm2(weights, vertices=vertices):
             return float(np.sum((weights @ vertices) ** 2))

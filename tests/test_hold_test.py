@@ -1,5 +1,6 @@
-"""The physical hold test: its configuration, its load, its plant, and a
-real grasp that holds (and the same hand opened, which does not)."""
+"""The physical hold test alone: its configuration, its load, its plant, and a hand closed
+on the cylinder by a fixed command (not by the method) that holds, its slip ramp, and the
+same hand opened, which does not hold."""
 
 import dataclasses
 import math
@@ -10,24 +11,17 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
+from scripted_hand import WRAP, close_hand
 
-from drake_wbgrasp import grasp_quality
-from drake_wbgrasp.hold_test import (
+from drake_wbgrasp.grasp import grasp_quality
+from drake_wbgrasp.scenario.schema import HoldTestConfig, Scenario, load_scenario
+from drake_wbgrasp.station.scene import add_scene
+from drake_wbgrasp.trial.hold_test import (
     DIRECTIONS,
     DirectionResult,
     HoldResult,
     HoldTester,
-    final_grasp,
 )
-from drake_wbgrasp.scenario import HoldTestConfig, Scenario, load_scenario
-from drake_wbgrasp.scene import add_scene
-from drake_wbgrasp.trial import TrialRunner
-from drake_wbgrasp.visualization import last_probe
-
-# A short thumb-fingers trial: two probes of trial 0 end with nine regions in
-# touch (both palm pads, thumb, index, middle, ring and little).
-TRIAL_YAML = "experiment: {trials: 1, probes: 2, switch_probe: 1}"
-EXPERIMENT, TRIAL = "thumb-fingers", 0
 
 
 def test_every_hold_test_field_is_documented():
@@ -68,7 +62,7 @@ def test_the_default_scene_keeps_its_welded_cylinder():
     floating = add_scene(DiagramBuilder(), scenario, floating_object=True)
     plant = floating.plant
     assert plant.num_positions() == 26 + 7
-    body = plant.GetBodyByName(floating.cylinder_body_name)
+    body = plant.GetBodyByName(floating.object_body_name)
     assert body.default_mass() == scenario.hold_test.mass_kg
     assert not plant.is_gravity_enabled(body.model_instance())
 
@@ -85,6 +79,7 @@ def test_the_load_is_constant_or_ramped_and_capped():
     np.testing.assert_allclose(applied.F_Bq_W.translational(), [0, 0, -6.0])
 
 
+@pytest.mark.slow
 def test_a_free_object_falls_at_g():
     """Nothing touching (the object 0.6 m to the side of the hanging arm),
     its weight m g applied downward: its height over 0.3 s fits
@@ -93,7 +88,7 @@ def test_a_free_object_falls_at_g():
     plant = dut.scene.plant
     context = dut.diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
-    body = plant.GetBodyByName(dut.scene.cylinder_body_name)
+    body = plant.GetBodyByName(dut.scene.object_body_name)
     plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, body, RigidTransform([0, 0.6, 0]))
     plant.get_desired_state_input_port(dut.scene.robot).FixValue(
         plant_context, dut.hold_command(np.zeros(19)))
@@ -114,28 +109,41 @@ def test_a_free_object_falls_at_g():
 
 
 @pytest.fixture(scope="module")
-def final_state():
-    """The end of a short real trial: (scenario, runner, positions, command)."""
-    scenario = load_scenario(text=TRIAL_YAML)
-    runner = TrialRunner(scenario)
-    result = runner.run(EXPERIMENT, TRIAL)
-    assert result.status == "ok", result.message
-    q, command = final_grasp(runner, EXPERIMENT)
-    return scenario, runner, q, command
+def scripted():
+    """A hand closed round the cylinder by a fixed command (`scripted_hand.WRAP`), not by
+    the method: (scenario, hand, positions, command), the command where the hand came to
+    rest (as the controller's last command holds a touching joint where it is)."""
+    hand = close_hand(WRAP)
+    return Scenario(), hand, hand["q"], hand["kin"].actuated_positions(hand["q"])
 
 
 def downward(scenario) -> str:
     """The direction of the object's frame that points most nearly down."""
-    R_WO = RollPitchYaw(np.radians(scenario.cylinder.rpy_deg)).ToRotationMatrix().matrix()
+    R_WO = RollPitchYaw(np.radians(scenario.object.rpy_deg)).ToRotationMatrix().matrix()
     return max(DIRECTIONS, key=lambda d: -d[2] * R_WO[2, d[1]])[0]
 
 
-def test_a_closed_hand_holds_and_the_same_hand_opened_drops_the_object(final_state):
-    """The hand closed around the cylinder at the last probe holds its weight
-    downward (the object moves less than 5 mm and 5 degrees in 1 s); with
-    every closing joint opened (only the palm pads, above the cylinder, in
-    touch) the same weight pulls it away (past the thresholds)."""
-    scenario, runner, q, command = final_state
+def opposite(name: str) -> str:
+    return name.replace("plus", "minus") if name.startswith("plus") else name.replace(
+        "minus", "plus")
+
+
+def opened(dut, kin, q, command):
+    """(positions, command) of the same hand with every closing joint at its open limit
+    (only the palm pads, above the cylinder, can touch)."""
+    closing = dut.closing_direction
+    open_positions = np.where(closing > 0, kin.lower, np.where(closing < 0, kin.upper, 0.0))
+    qa_open = np.where(closing != 0, open_positions, kin.actuated_positions(q))
+    command_open = np.where(closing != 0, open_positions, command[:len(closing)])
+    return kin.full_positions(qa_open), command_open
+
+
+@pytest.mark.slow
+def test_a_closed_hand_holds_and_the_same_hand_opened_drops_the_object(scripted):
+    """The scripted closed hand holds the object's weight downward (it moves less than
+    5 mm and 5 degrees in 1 s); with every closing joint opened (only the palm pads, above
+    the cylinder, in touch) the same weight pulls it away (past the thresholds)."""
+    scenario, hand, q, command = scripted
     config = scenario.hold_test
     down = downward(scenario)
     index = [name for name, _, _ in DIRECTIONS].index(down)
@@ -146,14 +154,10 @@ def test_a_closed_hand_holds_and_the_same_hand_opened_drops_the_object(final_sta
     assert result.held
     assert result.translation_m < config.max_translation_m
     assert result.rotation_deg < config.max_rotation_deg
-    assert held.max_penetration_m <= scenario.max_penetration
+    assert held.max_penetration_m <= scenario.max_penetration  # under the trials' bound too
+    assert held.hold_directions == 1
 
-    kin = runner.diagram(EXPERIMENT).kinematics
-    closing = dut.closing_direction
-    open_positions = np.where(closing > 0, kin.lower, np.where(closing < 0, kin.upper, 0.0))
-    qa_open = np.where(closing != 0, open_positions, kin.actuated_positions(q))
-    command_open = np.where(closing != 0, open_positions, command[:len(closing)])
-    dropped = dut.run(kin.full_positions(qa_open), command_open, directions=(down,),
+    dropped = dut.run(*opened(dut, hand["kin"], q, command), directions=(down,),
                       slip=False, trace=True)
     assert dropped.status == "ok", dropped.message
     result = dropped.directions[index]
@@ -166,17 +170,75 @@ def test_a_closed_hand_holds_and_the_same_hand_opened_drops_the_object(final_sta
     assert label == f"hold {down}" and len(samples) > 1
 
 
-def test_the_quality_of_the_sensed_grasp_and_the_row(final_state):
-    """The last probe's sensed contacts give finite qualities; a hold
-    result flattens to one row of numbers and strings."""
-    scenario, runner, _, _ = final_state
-    snapshot = last_probe(runner.diagram(EXPERIMENT), runner.last_simulator.get_context())
+@pytest.mark.slow
+def test_the_slip_ramp_reads_the_largest_load_resisted(scripted):
+    """The ramp's slip force: downward, the closed hand (which held the weight) slips
+    between the weight and the cap, and the force is the load at the ramp's last step
+    within both thresholds (the next step is past one); pushed into the palm it never
+    slips (the cap); the opened hand, which cannot hold, slips downward below the
+    weight."""
+    scenario, hand, q, command = scripted
+    config = scenario.hold_test
+    down = downward(scenario)
+    up = opposite(down)
+    dut = HoldTester(scenario)
+    result = dut.run(q, command, directions=(down, up), trace=True)
+    assert result.status == "ok", result.message
+    by_name = {d.name: d for d in result.directions}
+    assert by_name[down].held and by_name[down].slipped
+    assert dut.weight_n <= by_name[down].slip_force_n < config.max_force_n
+    assert by_name[up].held and not by_name[up].slipped
+    assert by_name[up].slip_force_n == config.max_force_n
+    # The bookkeeping, from the ramp's trace: (time, plant positions, load) per step.
+    traces = dict(result.trace)
+    plant = dut.scene.plant
+    context = plant.CreateDefaultContext()
+    body = plant.GetBodyByName(dut.scene.object_body_name)
+
+    def pose(positions):
+        plant.SetPositions(context, positions)
+        return plant.EvalBodyPoseInWorld(context, body)
+
+    X_WO0 = pose(traces["settle"][0][1])  # locked until released
+    samples = traces[f"ramp {down}"]
+
+    def past(positions) -> bool:
+        X_WO = pose(positions)
+        turn = X_WO0.rotation().InvertAndCompose(X_WO.rotation()).ToAngleAxis().angle()
+        return (np.linalg.norm(X_WO.translation() - X_WO0.translation())
+                >= config.max_translation_m or np.degrees(turn) >= config.max_rotation_deg)
+
+    assert past(samples[-1][1]) and not any(past(p) for _, p, _ in samples[:-1])
+    assert by_name[down].slip_force_n == pytest.approx(np.linalg.norm(samples[-2][2]))
+    assert by_name[down].slip_force_n == pytest.approx(
+        config.ramp_rate_n_per_s * (samples[-2][0] - samples[0][0]))
+
+    weak = dut.run(*opened(dut, hand["kin"], q, command), directions=(down,))
+    assert weak.status == "ok", weak.message
+    (slipped,) = [d for d in weak.directions if d.name == down]
+    assert not slipped.held and slipped.slipped
+    assert 0.0 <= slipped.slip_force_n < dut.weight_n
+
+
+@pytest.mark.slow
+def test_the_quality_of_the_sensed_grasp(scripted):
+    """The scripted grasp's sensed contacts give finite qualities."""
+    scenario, hand, _, _ = scripted
+    sensor = hand["sensor"]
+    sensed = sensor.read(sensor.GetMyContextFromRoot(hand["context"]))
+    positions = np.array([p for p, _ in sensed.values()])
+    normals = np.array([n for _, n in sensed.values()])
     quality = grasp_quality.quality_from_contacts(
-        snapshot.positions, snapshot.normals, mu=scenario.cylinder.mu,
-        center=scenario.cylinder.position, length=scenario.cylinder.radius)
-    assert quality["n_contacts"] == len(snapshot.regions) >= 4
+        positions, normals, mu=scenario.object.mu, center=scenario.object.position,
+        length=scenario.object.radius)
+    assert quality["n_contacts"] == len(sensed) >= 4
     assert math.isfinite(quality["epsilon_l1"]) and math.isfinite(quality["epsilon_linf"])
     assert quality["epsilon_linf"] >= quality["epsilon_l1"] - 1e-9
+
+
+def test_a_hold_result_flattens_to_one_row():
+    """A hold result flattens to one row of numbers and strings: the directions held,
+    the least and the median slip force, each direction's columns."""
     result = HoldResult(status="ok", message="", directions=[
         DirectionResult(name, held=i < 4, translation_m=0.001, rotation_deg=0.5,
                         slip_force_n=10.0 + i, slipped=True)

@@ -1,6 +1,8 @@
-"""The package's shape: every module at most 500 lines, no function over 80 lines,
-no import cycle among drake_wbgrasp's modules, and every package and data file
-listed for a non-editable install. Checked with `ast` on the source files."""
+"""The package's shape: its folders are layers that import only downward, the
+method imports no pydrake, every module at most 500 lines, no function over 80
+lines, no import cycle among drake_wbgrasp's modules, and every package and data
+file listed for a non-editable install. Checked with `ast` on the source files
+(`drake_wbgrasp.layers`)."""
 
 from __future__ import annotations
 
@@ -8,6 +10,8 @@ import ast
 from pathlib import Path
 
 import pytest
+
+from drake_wbgrasp import layers
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "drake_wbgrasp"
@@ -17,13 +21,7 @@ MAX_FUNCTION_LINES = 80
 
 def modules() -> dict[str, Path]:
     """Dotted module name -> file, for every module of the package."""
-    found = {}
-    for path in sorted(PACKAGE.rglob("*.py")):
-        parts = list(path.relative_to(ROOT).with_suffix("").parts)
-        if parts[-1] == "__init__":
-            parts.pop()
-        found[".".join(parts)] = path
-    return found
+    return layers.modules(ROOT)
 
 
 def relative(path: Path) -> str:
@@ -55,28 +53,8 @@ def function_lengths() -> dict[tuple[str, str], int]:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """Module -> the package's modules it imports, anywhere in its body (an import
-    inside a function is a dependency too). `from P import m` names module P.m
-    where there is one; importing a submodule is not counted as importing its
-    package's __init__ (Python runs it, but so does every package)."""
-    names = modules()
-    graph = {name: set() for name in names}
-    for name, path in names.items():
-        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-        for node in ast.walk(ast.parse(path.read_text())):
-            targets = []
-            if isinstance(node, ast.Import):
-                targets = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    parent = package.split(".")[:len(package.split(".")) - node.level + 1]
-                    base = ".".join([*parent, *([base] if base else [])])
-                targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in names
-                           else base for alias in node.names]
-            graph[name].update(target for target in targets
-                               if target in names and target != name)
-    return graph
+    """Module -> the package's modules it imports (`layers.import_graph`)."""
+    return layers.import_graph(ROOT)
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -146,5 +124,59 @@ def test_every_package_and_data_file_is_listed_for_installation():
     folders = {name for name, path in modules().items() if path.name == "__init__.py"}
     listed = {name for name in config["packages"] if not name.startswith("drake_wbgrasp.models")}
     assert listed == folders
-    assert "scenarios.yaml" in config["package-data"]["drake_wbgrasp"]
-    assert (PACKAGE / "scenarios.yaml").is_file()
+    assert "scenarios.yaml" in config["package-data"]["drake_wbgrasp.scenario"]
+    assert (PACKAGE / "scenario" / "scenarios.yaml").is_file()
+
+
+def test_every_folder_is_a_layer_and_imports_only_below_it():
+    """Each folder of the package is one of `layers.LAYERS`, and no module imports
+    a module of a folder at its own rank or above (but its own folder's)."""
+    folders = {path.parent.name for path in PACKAGE.glob("*/__init__.py")}
+    assert folders == {folder for tier in layers.LAYERS for folder in tier}
+    assert layers.upward_imports(ROOT) == []
+
+
+def test_the_method_imports_no_pydrake_and_nothing_of_the_package_above_it():
+    """grasp/ imports the standard library, numpy and scipy only."""
+    assert layers.foreign_imports(ROOT) == []
+    method = [name for name in modules() if layers.folder_of(name) == "grasp"]
+    assert "drake_wbgrasp.grasp.grasp_math" in method
+
+
+def _planted(tmp_path: Path, files: dict[str, str]) -> Path:
+    """A copy of the package's tree shape under tmp_path, with `files`."""
+    for relative_path, text in files.items():
+        path = tmp_path / "drake_wbgrasp" / relative_path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return tmp_path
+
+
+def test_the_layer_check_catches_a_planted_upward_import(tmp_path):
+    """The check itself: a station module importing the trial layer, a method module
+    importing pydrake or the scenario, and a folder no layer names are all found; a
+    downward import is not."""
+    root = _planted(tmp_path, {
+        "__init__.py": "",
+        "grasp/__init__.py": "",
+        "grasp/maths.py": "import numpy\nfrom pydrake.math import RigidTransform\n"
+                          "from drake_wbgrasp.scenario import schema\n",
+        "scenario/__init__.py": "",
+        "scenario/schema.py": "from drake_wbgrasp.grasp import maths\n",
+        "station/__init__.py": "",
+        "station/scene.py": "def f():\n    from drake_wbgrasp.trial.runner import TrialRunner\n",
+        "trial/__init__.py": "",
+        "trial/runner.py": "from drake_wbgrasp.station import scene\n",
+        "stray/__init__.py": "",
+        "stray/thing.py": "from drake_wbgrasp.grasp import maths\n",
+    })
+    assert layers.upward_imports(root) == [
+        ("drake_wbgrasp.grasp.maths", "drake_wbgrasp.scenario.schema"),
+        ("drake_wbgrasp.station.scene", "drake_wbgrasp.trial.runner"),
+        ("drake_wbgrasp.stray.thing", "drake_wbgrasp.grasp.maths"),
+    ]
+    assert layers.foreign_imports(root) == [
+        ("drake_wbgrasp.grasp.maths", "drake_wbgrasp.scenario.schema"),
+        ("drake_wbgrasp.grasp.maths", "pydrake"),
+    ]
+    assert "station       -> trial" in layers.describe(root)

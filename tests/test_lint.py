@@ -5,9 +5,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_ruff_is_clean():
     """`ruff check .` reports nothing."""
     ruff = shutil.which("ruff") or str(Path(sys.executable).parent / "ruff")

@@ -9,8 +9,8 @@ import pytest
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_wbgrasp.kinematics import coupling_from_sdf
-from drake_wbgrasp.scene import ARM_JOINTS, TACTILE_REGIONS, make_parser, models_dir
+from drake_wbgrasp.station.kinematics import coupling_from_sdf
+from drake_wbgrasp.station.scene import ARM_JOINTS, TACTILE_REGIONS, make_parser, models_dir
 
 SDF_FILES = sorted((models_dir() / "sdf").glob("*.sdf"))
 
@@ -101,3 +101,28 @@ def test_generator_reproduces_committed_model(tmp_path, monkeypatch):
     out = tmp_path / "hand_arm.sdf"
     module.main(["--out", str(out)])
     assert out.read_text() == (models_dir() / "sdf" / "hand_arm.sdf").read_text()
+
+
+#: Each shipped variant and the generator's options that write it
+#: (models/sdf/README.md, "Variants").
+VARIANTS = {
+    "ring_coupling_1.0_0.8.sdf": ["--ring-coupling", "1.0,0.8"],
+    "ring_coupling_0.7_0.5.sdf": ["--ring-coupling", "0.7,0.5"],
+    "pads_graspit_tilts.sdf": ["--pads", "graspit-tilts"],
+    "pads_graspit.sdf": ["--pads", "graspit"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_generator_reproduces_each_variant(name, tmp_path, monkeypatch):
+    """Every committed variant is what tools/generate_hand_arm.py writes with its option."""
+    import importlib.util
+
+    tool = Path(__file__).resolve().parent.parent / "tools" / "generate_hand_arm.py"
+    spec = importlib.util.spec_from_file_location("generate_hand_arm", tool)
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "generate_hand_arm", module)
+    spec.loader.exec_module(module)
+    out = tmp_path / name
+    module.main([*VARIANTS[name], "--out", str(out)])
+    assert out.read_text() == (models_dir() / "sdf" / "variants" / name).read_text()

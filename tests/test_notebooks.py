@@ -20,8 +20,8 @@ CELL_TIMEOUT = 120
 
 
 def test_the_walkthroughs_are_there():
-    """notebooks/ holds the five walkthroughs, 01 to 05."""
-    assert [path.name[:3] for path in NOTEBOOKS] == ["01_", "02_", "03_", "04_", "05_"]
+    """notebooks/ holds the six walkthroughs, 01 to 06."""
+    assert [path.name[:3] for path in NOTEBOOKS] == ["01_", "02_", "03_", "04_", "05_", "06_"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
@@ -49,17 +49,25 @@ def test_notebook_is_thin_and_reads_the_test_flag(path):
     assert "class " not in code, "a notebook defines no classes: the logic is the package's"
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("world", ["hydroelastic", "kinematic"])
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
-def test_notebook_runs(path, tmp_path, monkeypatch):
+def test_notebook_runs(path, world, tmp_path, monkeypatch):
     """The notebook executes top to bottom under the test flag, in a temp dir,
-    with no error and no pydrake deprecation warning in its outputs."""
+    in either world (its DRAKE_WBGRASP_WORLD), with no error and no pydrake
+    deprecation warning in its outputs."""
     from nbclient import NotebookClient
+
+    if path.name.startswith("06_") and world == "hydroelastic":
+        pytest.skip("two arms run in the kinematic world only: the physics controller "
+                    "drives one hand (docs/twoarm.md, 'Physics')")
 
     package_root = str(Path(drake_wbgrasp.__file__).resolve().parent.parent)
     python_path = os.environ.get("PYTHONPATH")
     monkeypatch.setenv("PYTHONPATH", package_root + (os.pathsep + python_path
                                                      if python_path else ""))
     monkeypatch.setenv("DRAKE_WBGRASP_NOTEBOOK_TEST", "1")
+    monkeypatch.setenv("DRAKE_WBGRASP_WORLD", world)
     notebook = nbformat.read(path, as_version=4)
     client = NotebookClient(notebook, timeout=CELL_TIMEOUT, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}})

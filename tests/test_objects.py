@@ -1,4 +1,4 @@
-"""Any object: every shape loads, runs all three experiments with its physics
+"""Any object: every shape loads, runs both opposition spaces with its physics
 checked and its sensing true to its surface; its geometry is exact; bad
 object input is one line, exit 2, nothing written."""
 
@@ -9,15 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from guarantees import assert_search
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from drake_wbgrasp import objects
-from drake_wbgrasp.diagram import EXPERIMENTS, controller_config
 from drake_wbgrasp.experiments import cli
-from drake_wbgrasp.object_geometry import box_vertices, object_geometry
-from drake_wbgrasp.scenario import load_scenario, scenario_from_layers
-from drake_wbgrasp.scene import models_dir
-from drake_wbgrasp.trial import JOINT_LIMIT_TOLERANCE, TrialRunner
+from drake_wbgrasp.scenario import objects
+from drake_wbgrasp.scenario.schema import load_scenario, scenario_from_layers
+from drake_wbgrasp.station import object_files
+from drake_wbgrasp.station.object_geometry import box_vertices, object_geometry
+from drake_wbgrasp.station.scene import models_dir
+from drake_wbgrasp.trial.diagram import controller_config
+from drake_wbgrasp.trial.logger import JOINT_LIMIT_TOLERANCE
+from drake_wbgrasp.trial.runner import TrialRunner
 
 HANDRAIL = "package://drake_wbgrasp/meshes/handrail.obj"
 HANDLE = "package://drake_wbgrasp/meshes/drill_handle.obj"
@@ -36,21 +39,28 @@ SHORT = "\nexperiment: {trials: 1, probes: 2, switch_probe: 1}"
 # --- A short trial of each shape. ------------------------------------------------------
 
 
+#: The experiments each shape runs: each opposition space from a trial's first probe
+#: (proximal-distal is these two in sequence, and its switch does not depend on the
+#: shape: it runs on the cylinder in tests/test_closed_loop.py and the end-to-end run).
+SHAPE_EXPERIMENTS = ("palmar", "thumb-fingers")
+
+
 @pytest.fixture(scope="module")
 def trials():
     """shape -> (runner, {experiment: trial 0's TrialResult}), one runner per shape."""
     results = {}
     for shape, text in SHAPES.items():
         runner = TrialRunner(load_scenario(text=text + SHORT))
-        results[shape] = (runner, {name: runner.run(name, 0) for name in EXPERIMENTS})
+        results[shape] = (runner, {name: runner.run(name, 0) for name in SHAPE_EXPERIMENTS})
     return results
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", SHAPES)
-def test_each_shape_runs_all_three_experiments_with_sound_physics(trials, shape):
-    """Trial 0 of each experiment is ok with every probe logged and finite, the robot no
-    deeper in the object than the bound, its joints within their limits, and nothing
-    touching the object but the tactile regions."""
+def test_each_shape_runs_both_opposition_spaces_with_sound_physics(trials, shape):
+    """Trial 0 of palmar and of thumb-fingers is ok with every probe logged and finite, the
+    robot no deeper in the object than the bound, its joints within their limits, nothing
+    touching the object but the tactile regions, and the search's bookkeeping kept."""
     runner, results = trials[shape]
     for experiment, result in results.items():
         assert result.status == "ok", (experiment, result.message)
@@ -62,8 +72,10 @@ def test_each_shape_runs_all_three_experiments_with_sound_physics(trials, shape)
         assert physics["min_joint_limit_margin_rad"] > -JOINT_LIMIT_TOLERANCE
         assert physics["untracked_contacts"] == 0
         assert result.outcome["best_net_force"] >= 0.0
+        assert_search(result.probes, runner.scenario)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", TACTILE_CHECKED)
 def test_sensed_contacts_lie_on_the_true_surface(trials, shape):
     """At every experiment's last probe each sensed position is within 2 mm of the true
@@ -74,15 +86,16 @@ def test_sensed_contacts_lie_on_the_true_surface(trials, shape):
         assert result.outcome["sensing_normal_error_deg"] < 5.0, (experiment, result.outcome)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", ["box", "handrail"])
 def test_the_hold_test_sets_the_object_free(trials, shape):
     """The hold test builds the object as a free body, loads it downward and watches its
     penetration on the true shape (under its bound, and 0 nowhere it was positive)."""
-    from drake_wbgrasp.hold_test import HoldTester, final_grasp
+    from drake_wbgrasp.trial.hold_test import HoldTester, final_grasp
 
     runner, results = trials[shape]
-    assert results["proximal-distal"].status == "ok"  # the runner's last trial
-    positions, command = final_grasp(runner, "proximal-distal")
+    assert results["thumb-fingers"].status == "ok"  # the runner's last trial
+    positions, command = final_grasp(runner, "thumb-fingers")
     result = HoldTester(runner.scenario).run(positions, command, directions=("plus_x",),
                                              slip=False)
     assert result.status == "ok", result.message
@@ -174,7 +187,7 @@ def test_nearest_surface_points_lie_on_the_surface(name):
 def test_mesh_signed_distance_sign_agrees_with_the_winding_number():
     """The handle's pseudonormal sign says inside exactly where the generalised winding
     number does, on 300 points around it."""
-    mesh = objects.load_object_mesh(objects.Mesh(url=HANDLE))
+    mesh = object_files.load_object_mesh(objects.Mesh(url=HANDLE))
     points = np.random.default_rng(2).uniform([-0.03, -0.025, -0.07], [0.03, 0.025, 0.07],
                                               size=(300, 3))
     a, b, c = (mesh.vertices[mesh.triangles[:, k]] for k in range(3))
@@ -198,14 +211,14 @@ def test_convexity_decides_the_plane_held_fast_return():
                          ("object: !Box {}", True)):
         scenario = load_scenario(text=text)
         assert scenario.controller.assume_convex
-        assert objects.is_convex(scenario.object) == convex
+        assert object_files.is_convex(scenario.object) == convex
         assert controller_config(scenario).assume_convex == convex
 
 
 def test_start_seat_and_top_follow_the_object():
     """The palm's seat point is found for a cylinder's radius and for half a box's width
     across the palm; the start puts it the clearance above the object's top."""
-    from drake_wbgrasp.trial import start_palm_pose, start_seat_radius
+    from drake_wbgrasp.trial.starts import start_palm_pose, start_seat_radius
 
     for text, radius, top in (("object: !Cylinder {radius: 0.05}", 0.05, 0.05),
                               ("object: !Box {size: [0.04, 0.1, 0.2]}", 0.05, 0.02),

@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from drake_wbgrasp import outcome
-from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.scenario.schema import load_scenario
+from drake_wbgrasp.trial import outcome
 
 # The sensed contacts of a thumb-fingers final grasp (seed 0, trial 4, step
 # size 0, 12 probes): every normal square to the cylinder's axis. Qhull's
@@ -35,13 +35,14 @@ NORMALS = [[-4.770287797957486e-16, -0.2203398321192919, -0.9754231688767917],
            [-1.9175499147408333e-16, 0.9709418174260521, 0.23931566428755746]]
 
 
+@pytest.mark.slow
 def test_quality_of_a_grasp_that_crashed_qhull_runs_and_is_in_force_closure():
     """The grasp's quality is computed in a child process that exits normally,
     in force closure with 0 < eps_1 <= eps_inf (a crash would end the child,
     not the tests)."""
     code = (
         "import json, numpy as np\n"
-        "from drake_wbgrasp import grasp_quality as q\n"
+        "from drake_wbgrasp.grasp import grasp_quality as q\n"
         f"r = q.quality_from_contacts(np.array({POSITIONS}), np.array({NORMALS}), mu=1.0,"
         " center=np.zeros(3), length=0.04)\n"
         "print(json.dumps(r))\n")
@@ -57,7 +58,7 @@ def test_true_contacts_lie_on_the_cylinder_with_inward_normals():
     """Points near the side project onto it with the radial inward normal;
     a point beyond an end cap projects onto the cap with the axial normal."""
     scenario = load_scenario()
-    c = scenario.cylinder  # axis along the world's x (rpy 0, 90, 0), centre at the origin
+    c = scenario.object  # axis along the world's x (rpy 0, 90, 0), centre at the origin
     sensed = np.array([[0.05, 0.0, 0.045], [0.0, -0.041, 0.0], [0.16, 0.0, 0.01]])
     points, normals = outcome.true_contacts(scenario, sensed)
     np.testing.assert_allclose(np.hypot(points[:2, 1], points[:2, 2]), c.radius, atol=1e-12)
@@ -90,8 +91,8 @@ def test_a_hull_qhull_cannot_build_gives_nan_not_a_failed_trial(monkeypatch):
     proximal-distal final grasp), the quality is NaN and no exception leaves the outcome."""
     from scipy.spatial import QhullError
 
-    from drake_wbgrasp import grasp_quality
-    from drake_wbgrasp.probe import ProbeSnapshot
+    from drake_wbgrasp.controller.probe import ProbeSnapshot
+    from drake_wbgrasp.grasp import grasp_quality
 
     def raises(*args, **kwargs):
         raise QhullError("QH6271 qhull topology error")
@@ -187,3 +188,36 @@ def test_the_search_table_renders_from_a_summary_read_back_from_json(tmp_path):
     assert back["search"]["palmar"]["step_length_median_m"] is None
     row = next(line for line in search_lines(back) if line.startswith("| palmar"))
     assert row.endswith("| n/a | n/a | n/a / n/a | n/a |"), row
+
+
+def test_the_search_error_table_gives_first_best_last_and_the_reductions():
+    """Per active space (proximal-distal's two stages apart), each trial's
+    first, least and last complete error; the medians of the relative
+    reductions; the share of trials whose error fell. An incomplete probe
+    is left out."""
+    from drake_wbgrasp.experiments.outcomes import error_lines, error_summary
+
+    def row(trial, probe, space, error, complete="1"):
+        return {"experiment": "proximal-distal", "trial": str(trial), "probe": str(probe),
+                "opposition_space": space, "error": str(error), "complete": complete}
+
+    rows = [row(0, 1, "palmar", 4.0), row(0, 2, "palmar", 2.0), row(0, 3, "palmar", 3.0),
+            row(0, 4, "thumb_fingers", 1.0, complete="0"), row(0, 5, "thumb_fingers", 2.0),
+            row(0, 6, "thumb_fingers", 1.5),
+            row(1, 1, "palmar", 2.0), row(1, 2, "palmar", 2.5), row(1, 3, "palmar", 2.5),
+            row(1, 4, "thumb_fingers", 1.0), row(1, 5, "thumb_fingers", 0.5),
+            row(1, 6, "thumb_fingers", 0.25)]
+    got = error_summary(rows, "proximal-distal")
+    palmar, distal = got["palmar"], got["thumb_fingers"]
+    assert palmar["trials"] == 2
+    assert (palmar["error_first_median"], palmar["error_best_median"],
+            palmar["error_last_median"]) == (3.0, 2.0, 2.75)
+    # Trial 0: 4 -> 2 (0.5) and 4 -> 3 (0.25); trial 1: 2 -> 2 (0) and 2 -> 2.5 (-0.25).
+    assert palmar["reduction_to_best_median"] == pytest.approx(0.25)
+    assert palmar["reduction_to_last_median"] == pytest.approx(0.0)
+    assert palmar["fell_share"] == 0.5
+    # Trial 0's thumb-fingers stage starts at its first complete probe (2.0).
+    assert distal["reduction_to_last_median"] == pytest.approx((0.25 + 0.75) / 2)
+    assert distal["fell_share"] == 1.0
+    lines = error_lines({"errors": {"proximal-distal": got}})
+    assert any(line.startswith("| proximal-distal | thumb_fingers | 2 |") for line in lines)

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from drake_wbgrasp.closing import (
+from drake_wbgrasp.controller.probe import ControllerState, Mode, next_mode, palm_approach_done
+from drake_wbgrasp.controller.sequencer import convergence_step, fixed_stage
+from drake_wbgrasp.grasp.closing import (
     closing_step,
     joints_blocked,
     proximal_joints,
@@ -13,9 +15,7 @@ from drake_wbgrasp.closing import (
     reacquire_goal,
     return_step,
 )
-from drake_wbgrasp.controller_config import ControllerConfig
-from drake_wbgrasp.probe import ControllerState, Mode, next_mode, palm_approach_done
-from drake_wbgrasp.sequencer import convergence_step, fixed_stage
+from drake_wbgrasp.scenario.controller_config import ControllerConfig
 
 
 def test_phases_cycle_and_end_after_the_last_probe():
@@ -175,39 +175,66 @@ def test_controller_state_evolve_copies_and_rejects_unknown_fields():
         s.evolve(no_such_field=1)
 
 
-def test_the_progress_stall_ends_a_motion_only_when_on():
-    """At stall_progress 0.1 a motion whose worst error has not shrunk by
-    10 % in STALL_TIME stalls; at 0 (and no stall_speed) it goes on until
-    its joints slow down (STALL_JOINT_SPEED), and never in its first two
-    ticks; with stall_speed alone it must shrink by that speed times
-    STALL_TIME; any error is progress on a phase's first tick."""
-    from types import SimpleNamespace
+def test_a_motion_stalls_only_once_it_has_stopped_progressing():
+    """motion_end.stalled: at once when the realisable error is within the
+    tolerance; never on the joints in the first two ticks; when the command
+    barely moves (STALL_JOINT_SPEED); when, over STALL_TIME, the measured
+    joints carried out less than stall_share of the command of
+    COMMAND_LAG_TICKS earlier (and not before the window is full), however
+    small that command; never on that at share 0."""
+    from drake_wbgrasp.controller import motion_end
 
-    from drake_wbgrasp.phases import STALL_JOINT_SPEED, STALL_TIME, Phases
+    period = 0.01
+    ticks = round(motion_end.STALL_TIME / period)
+    lag = motion_end.COMMAND_LAG_TICKS
 
-    def stalled(progress, *, time, worst, speed, best_error=0.010, best_time=0.0,
-                stall_speed=0.0):
-        phases = SimpleNamespace(config=ControllerConfig(stall_progress=progress,
-                                                         stall_speed=stall_speed))
-        s = SimpleNamespace(best_error=best_error, best_time=best_time, phase_start=0.0)
-        return Phases._stalled(phases, SimpleNamespace(time=time), s, worst, speed)
+    def run(measured_share, *, share=0.1, speed=1e-3, ticks_run=ticks + lag + 1):
+        """The window after a motion commanded at `speed` rad a tick whose
+        joints carried out `measured_share` of it, `lag` ticks late."""
+        progress = ()
+        for k in range(ticks_run):
+            command = np.array([speed * k])
+            measured = np.array([measured_share * speed * max(k - lag, 0)])
+            progress = motion_end.window(progress, 0.0, command, measured, period)
+        return motion_end.stalled(progress, step=np.array([speed]), realisable=0.005,
+                                  tolerance=0.001, elapsed=ticks_run * period,
+                                  period=period, share=share)
 
-    late = STALL_TIME + 0.01
-    # Slow progress (5 % in more than STALL_TIME), joints still fast.
-    assert stalled(0.1, time=late, worst=0.0095, speed=1.0)[0]
-    assert not stalled(0.0, time=late, worst=0.0095, speed=1.0)[0]
-    # Enough progress restarts the window.
-    got = stalled(0.1, time=late, worst=0.0085, speed=1.0)
-    assert not got[0] and got[1:] == (0.0085, late)
-    # Slow joints stall at either setting, but not in the first two ticks.
-    assert stalled(0.0, time=late, worst=0.0095, speed=0.5 * STALL_JOINT_SPEED)[0]
-    assert not stalled(0.0, time=0.015, worst=0.0095, speed=0.5 * STALL_JOINT_SPEED)[0]
-    # A speed floor of 1 mm/s: 0.5 mm in the window is progress, 0.02 mm not.
-    floor = dict(speed=1.0, stall_speed=0.001)
-    assert not stalled(0.0, time=late, worst=0.0095, **floor)[0]
-    assert stalled(0.0, time=late, worst=0.00998, **floor)[0]
-    # The first tick (best infinite) takes any error as the best so far.
-    for progress, speed_floor in ((0.1, 0.0), (0.0, 0.001), (0.0, 0.0)):
-        got = stalled(progress, time=0.01, worst=0.02, speed=1.0, best_error=math.inf,
-                      stall_speed=speed_floor)
-        assert got == (False, 0.02, 0.01)
+    assert motion_end.stalled((0.0, ()), step=np.ones(1), realisable=0.0005,
+                              tolerance=0.001, elapsed=0.0, period=period, share=0.1)
+    assert not motion_end.stalled((0.0, ()), step=np.zeros(1), realisable=0.005,
+                                  tolerance=0.001, elapsed=2 * period, period=period, share=0.1)
+    assert motion_end.stalled((0.0, ()), step=np.zeros(1), realisable=0.005,
+                              tolerance=0.001, elapsed=3 * period, period=period, share=0.1)
+    # Following, however slowly the bounds let the command go (0.3 mrad a
+    # tick is 0.03 rad/s, just above STALL_JOINT_SPEED).
+    assert not run(1.0) and not run(0.5) and not run(1.0, speed=3e-4)
+    assert run(0.05) and run(0.0)
+    assert not run(0.0, ticks_run=ticks + lag)  # the window is not full yet
+    assert not run(0.0, share=0.0)
+    # A window of another phase is dropped.
+    stale = motion_end.window((1.0, ((np.zeros(1), np.zeros(1)),) * 9), 2.0, np.zeros(1),
+                              np.zeros(1), period)
+    assert stale[0] == 2.0 and len(stale[1]) == 1
+
+
+def test_a_shrunk_step_is_carried_out_to_the_same_share_of_its_length():
+    """motion_end.displacement_tolerance: motion_tolerance at the full step,
+    in proportion below it, never above it; without starts, the full one."""
+    from drake_wbgrasp.controller import motion_end
+    from drake_wbgrasp.controller.probe import MotionTarget
+
+    config = ControllerConfig()
+    start = np.zeros(3)
+
+    def target(length):
+        return MotionTarget("r", 0, start, np.array([length, 0.0, 0.0]), start)
+
+    full = config.step_size
+    assert motion_end.displacement_tolerance([target(full)], config) == config.motion_tolerance
+    assert motion_end.displacement_tolerance([target(full / 8), target(full / 4)], config) \
+        == pytest.approx(config.motion_tolerance / 4)
+    assert motion_end.displacement_tolerance([target(3 * full)], config) \
+        == config.motion_tolerance
+    no_start = MotionTarget("r", 0, start, np.ones(3))
+    assert motion_end.displacement_tolerance([no_start], config) == config.motion_tolerance

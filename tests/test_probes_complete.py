@@ -10,13 +10,16 @@ import itertools
 
 import numpy as np
 import pytest
+from guarantees import assert_search
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import EventStatus
 
-import drake_wbgrasp.trial as trial_module
-from drake_wbgrasp.probe import Mode
-from drake_wbgrasp.scenario import load_scenario
-from drake_wbgrasp.trial import TrialRunner
+import drake_wbgrasp.trial.runner as trial_module
+from drake_wbgrasp.controller.probe import Mode
+from drake_wbgrasp.scenario.schema import load_scenario
+from drake_wbgrasp.trial.runner import TrialRunner
+
+pytestmark = pytest.mark.slow
 
 # Palmar-like, arm only, with a virtual finger whose only member, the little finger's
 # middle phalanx, never touches the cylinder in this trial (its tip does, first).
@@ -33,9 +36,10 @@ opposition_spaces:
 """
 
 # The paper's thumb-fingers space, with its measured re-grasp noise or none at all (every
-# rise is then a rise: backtracks are common and the step shrinks to its floor).
+# rise is then a rise: backtracks are common and the step shrinks to its floor, at probe 8
+# of trial 0).
 THUMB_FINGERS = """
-experiment: {{trials: 1, probes: 6, switch_probe: 1}}
+experiment: {{trials: 1, probes: {probes}, switch_probe: 1}}
 opposition_spaces:
   - name: thumb_fingers
     virtual_fingers:
@@ -55,7 +59,7 @@ def _run_recording(monkeypatch, scenario_text: str, experiment: str, trial: int 
         def __init__(self, diagram, context):
             super().__init__(diagram, context)
             controller = diagram.GetSubsystemByName("grasp_controller")
-            plant = diagram.GetSubsystemByName("plant")
+            plant = diagram.GetSubsystemByName("station").GetSubsystemByName("plant")
             controller_context = controller.GetMyContextFromRoot(context)
             plant_context = plant.GetMyContextFromRoot(context)
             palm = plant.get_body(BodyIndex(controller.hk.hand.palm_body_index))
@@ -89,6 +93,7 @@ def test_a_probe_missing_a_virtual_finger_is_reacquired_then_logged_incomplete(m
     between attempts), then is logged incomplete naming the region, and holds (no step)."""
     runner, result, _, records = _run_recording(monkeypatch, MISSING_FINGER, "palmar")
     assert result.status == "ok", result.message
+    assert assert_search(result.probes, runner.scenario)["hold"] == len(result.probes)
     attempts = runner.scenario.controller.max_reacquire
     probes = runner.scenario.experiment.probes
     assert attempts == 2
@@ -131,8 +136,9 @@ def _lift_end(records, probe):
     raise AssertionError(f"no lift of probe {probe}")
 
 
-@pytest.mark.parametrize("noise", [0.0, 0.38])
-def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypatch, noise):
+@pytest.mark.parametrize("noise, probes", [(0.0, 8), (0.38, 6)])
+def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypatch, noise,
+                                                                         probes):
     """Every complete probe whose error exceeds the best before it by more than the noise
     backtracks with the step halved (down to min_step_scale); the others step. After such a
     probe's lift the controller returns to the best grasp: the palm's points within 2 mm (and
@@ -140,10 +146,11 @@ def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypa
     and the displacement that follows is the best grasp's, from there, times the shrunk
     scale."""
     runner, result, controller, records = _run_recording(
-        monkeypatch, THUMB_FINGERS.format(noise=noise), "thumb-fingers")
+        monkeypatch, THUMB_FINGERS.format(noise=noise, probes=probes), "thumb-fingers")
     assert result.status == "ok", result.message
     config = runner.scenario.controller
     rows = result.probes
+    assert_search(rows, runner.scenario)
     assert all(row["complete"] == 1 for row in rows)
     backtracks = []
     for before, row in itertools.pairwise(rows):
@@ -198,12 +205,13 @@ def test_a_rising_error_goes_back_to_the_best_grasp_with_a_smaller_step(monkeypa
 def test_the_best_grasps_lifted_configuration_is_its_own_lifts_end(monkeypatch):
     """The best grasp's q_lift (where RETURN_TO_BEST goes back to) is the command at the end
     of the best probe's own lift, at every step after it, also when the next probe lets go to
-    close again (trial 10: probe 5 is the best and probe 6 is re-acquired)."""
-    _, result, _, records = _run_recording(
-        monkeypatch, "experiment: {trials: 11, probes: 6, switch_probe: 3}", "palmar", 10)
+    close again (trial 1: probe 4 is the best and probe 5 is re-acquired)."""
+    runner, result, _, records = _run_recording(
+        monkeypatch, "experiment: {trials: 2, probes: 5, switch_probe: 3}", "palmar", 1)
     assert result.status == "ok", result.message
+    assert_search(result.probes, runner.scenario)
     rows = result.probes
-    assert rows[4]["best_probe"] == 5 and rows[5]["attempts"] >= 1  # the case in question
+    assert rows[3]["best_probe"] == 4 and rows[4]["attempts"] >= 1  # the case in question
     lift_end = {}  # scored probe -> the command at the end of its lift
     for (before, _), (after, _) in _transitions(records):
         if before.mode == Mode.LIFT and not before.reacquiring:

@@ -5,10 +5,11 @@ import re
 
 import pytest
 
-from drake_wbgrasp import objects, opposition
-from drake_wbgrasp import scenario as scenario_module
-from drake_wbgrasp.experiment_names import EXPERIMENTS
-from drake_wbgrasp.scenario import Scenario, load_scenario, scenario_to_yaml
+from drake_wbgrasp.grasp import opposition
+from drake_wbgrasp.scenario import objects
+from drake_wbgrasp.scenario import schema as scenario_module
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.scenario.schema import Scenario, load_scenario, scenario_to_yaml
 
 OUR_SCHEMAS = [
     *objects.SHAPES.values(),
@@ -73,9 +74,8 @@ def test_wrong_type_is_rejected():
     ("experiment: {probes: -2}", "experiment.probes"),
     ("experiment: {probes: 10, switch_probe: 11}", "experiment.switch_probe"),
     ("controller: {step_size: -0.1}", "controller.step_size"),
-    ("controller: {stall_progress: 1.0}", "controller.stall_progress"),
-    ("controller: {stall_progress: -0.1}", "controller.stall_progress"),
-    ("controller: {stall_speed: -0.001}", "controller.stall_speed"),
+    ("controller: {stall_share: 1.5}", "controller.stall_share"),
+    ("controller: {stall_share: -0.1}", "controller.stall_share"),
 ])
 def test_bad_values_name_the_field(text, field):
     """Zero or negative sizes and an out-of-range switch probe are named in the error."""
@@ -126,19 +126,23 @@ def test_a_negative_seed_is_rejected():
 @pytest.mark.parametrize("name", sorted(scenario_module.named_scenarios()))
 def test_every_named_scenario_loads_and_checks_against_the_robot(name):
     """Each shipped scenario loads, passes validation and builds every experiment's
-    diagram; `paper` is the defaults."""
+    diagram (a scenario with schedules of its own: theirs, their stage counts
+    checked against the robot's tree); `paper` is the defaults."""
     from drake_wbgrasp.experiments.simulation import TrialRunners
+    from drake_wbgrasp.trial.diagram import check_schedules
 
     dut = scenario_module.validate_scenario(
         scenario_module.scenario_from_layers([scenario_module.named_scenario(name)]))
-    TrialRunners().check(dut, EXPERIMENTS)
+    own = [schedule.name for schedule in dut.schedules]
+    TrialRunners().check(dut, own or EXPERIMENTS)
+    check_schedules(dut)
     if name == "paper":
         assert scenario_to_yaml(dut) == scenario_to_yaml(Scenario())
 
 
 def test_layers_apply_in_order_and_shortcuts_are_named_by_their_option():
     """A file, then text, then a shortcut; an error in a shortcut names the option."""
-    from drake_wbgrasp.yaml_layers import YamlLayer, name_by_option, option_layer
+    from drake_wbgrasp.scenario.yaml_layers import YamlLayer, name_by_option, option_layer
 
     layers = [YamlLayer(label="--scenario-text", option="--scenario-text",
                         text="seed: 3\nexperiment: {trials: 7}"),

@@ -1,77 +1,23 @@
-"""Scene and tactile sensor: closing the hand on the cylinder is sensed where the surface is."""
+"""Scene and tactile sensor: closing the hand on the cylinder is sensed where the surface is;
+robot geometry that is no tactile region is counted, not sensed."""
 
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from scripted_hand import RADIUS, TOUCH, close_hand
 
-from drake_wbgrasp.diagram import describe_hand
-from drake_wbgrasp.kinematics import ActuatedKinematics, coupling_from_sdf, solve_frame_pose
-from drake_wbgrasp.scenario import Scenario, load_scenario
-from drake_wbgrasp.scene import ARM_JOINTS, TACTILE_REGIONS, add_scene, models_dir
-from drake_wbgrasp.tactile import TactileSensor
-
-RADIUS = 0.04
-
-
-FLEXION = 1.2  # rad, commanded to every finger's proximal flexion joint
-# The cylinder's top sits this far past the pads' mean surface point when it
-# rests in the palm's groove (the pads' chord is about 4 cm), plus 1 mm.
-SEAT_DEPTH = 0.0065
-THUMB_FLEXION = 0.5  # rad, the thumb's: it reaches the cylinder's top early
-
-
-def close_hand(flexion=FLEXION):
-    """The hand commanded closed around the (default) cylinder, simulated 0.8 s."""
-    scenario = Scenario()
-    builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
-    plant = scene.plant
-    kin = ActuatedKinematics(plant, scene.robot, coupling_from_sdf(
-        (models_dir() / "sdf" / "hand_arm.sdf").read_text()))
-    sensor = builder.AddNamedSystem("tactile_sensor", TactileSensor(
-        TACTILE_REGIONS, scene.region_geometry, scene.robot_geometries))
-    builder.Connect(plant.get_contact_results_output_port(), sensor.get_input_port())
-    source = builder.AddSystem(ConstantVectorSource(np.zeros(2 * kin.num_actuated)))
-    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(scene.robot))
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    hand = describe_hand(scene, kin)
-    # Palm down on the cylinder (axis along world x), fingers across it.
-    x_P, z_P = np.array([0, 1.0, 0]), np.array([0, 0, -1.0])
-    R_WP = RotationMatrix(np.column_stack([x_P, np.cross(z_P, x_P), z_P]))
-    p_PG = hand.palm_pad_points.mean(axis=0)
-    X_WP = RigidTransform(R_WP, np.array([0, 0, RADIUS - SEAT_DEPTH]) - R_WP.multiply(p_PG))
-    names = kin.joint_names
-    seed = np.zeros(kin.num_actuated)
-    seed[names.index("shoulder_pitch")], seed[names.index("elbow")] = -1.0, 2.0
-    seed[names.index("wrist_pitch")] = 0.5
-    seed[names.index("thumb_yoke")] = -0.6
-    qa, residual = solve_frame_pose(kin, plant_context, plant.GetFrameByName("palm"), X_WP,
-                                    seed, np.array([n in ARM_JOINTS for n in names]))
-    assert residual < 1e-5
-    plant.SetPositions(plant_context, scene.robot, kin.full_positions(qa))
-    desired = qa.copy()
-    for name in ("index_proximal_joint", "middle_proximal_joint", "ring_proximal_joint",
-                 "little_proximal_joint"):
-        desired[names.index(name)] = flexion
-    desired[names.index("thumb_proximal_joint")] = THUMB_FLEXION
-    source.get_mutable_source_value(source.GetMyMutableContextFromRoot(context)).set_value(
-        np.concatenate([desired, np.zeros_like(desired)]))
-    simulator = Simulator(diagram, context)
-    simulator.AdvanceTo(0.8)
-    return dict(scene=scene, plant=plant, kin=kin, sensor=sensor, context=context,
-                diagram=diagram)
+from drake_wbgrasp.scenario.schema import Scenario, load_scenario
+from drake_wbgrasp.station.scene import TACTILE_REGIONS, add_scene
 
 
 @pytest.fixture(scope="module")
 def closed_hand():
-    return close_hand()
+    """The hand closed on the cylinder by a fixed command (`scripted_hand.TOUCH`)."""
+    return close_hand(TOUCH)
 
 
+@pytest.mark.slow
 def test_sensor_reports_several_named_regions(closed_hand):
     """At least four named regions touch, palm pads and fingers among them."""
     dut = closed_hand["sensor"]
@@ -82,6 +28,7 @@ def test_sensor_reports_several_named_regions(closed_hand):
     assert any(name.endswith(("distal", "middle", "proximal")) for name in sensed)
 
 
+@pytest.mark.slow
 def test_sensed_positions_and_normals_match_the_true_surface(closed_hand):
     """Each sensed point is within 2 mm of the cylinder, its normal within 5 deg of inward."""
     dut = closed_hand["sensor"]
@@ -96,6 +43,7 @@ def test_sensed_positions_and_normals_match_the_true_surface(closed_hand):
         assert abs(np.linalg.norm(n_W) - 1) < 1e-9
 
 
+@pytest.mark.slow
 def test_forces_are_positive_only_where_in_contact(closed_hand):
     """force > 0 exactly where in_contact is 1."""
     dut = closed_hand["sensor"]
@@ -105,6 +53,7 @@ def test_forces_are_positive_only_where_in_contact(closed_hand):
     assert np.array_equal(in_contact > 0, force > 0)
 
 
+@pytest.mark.slow
 def test_physics_sanity_after_closing(closed_hand):
     """No NaN, penetration under 3 mm, joints within their limits, contacts only robot-cylinder."""
     plant, scene, context = closed_hand["plant"], closed_hand["scene"], closed_hand["context"]
@@ -143,7 +92,7 @@ def test_box_in_cylinder_depth_is_exact_on_the_side():
     reaches 0."""
     from pydrake.math import RollPitchYaw
 
-    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
+    from drake_wbgrasp.station.object_geometry import box_in_cylinder_depth
 
     radius, half = 0.04, np.array([0.01, 0.02, 0.005])
     X_WC = RigidTransform(RollPitchYaw(0.3, -0.2, 0.1), [0.1, -0.2, 0.3])
@@ -174,7 +123,7 @@ def test_box_in_cylinder_depth_stops_at_the_end_caps():
     (the infinite cylinder would say 5 mm); straddling a cap with 1 mm of its length inside,
     1 mm (the depth below the cap); a box along the axis through the middle reaches a whole
     radius, capped by neither end."""
-    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
+    from drake_wbgrasp.station.object_geometry import box_in_cylinder_depth
 
     radius, length, half = 0.04, 0.30, np.array([0.01, 0.02, 0.005])
     X_WC = RigidTransform(RotationMatrix.MakeYRotation(np.pi / 2), [0.1, -0.2, 0.3])
@@ -195,12 +144,13 @@ def test_box_in_cylinder_depth_stops_at_the_end_caps():
     assert box_in_cylinder_depth(through, half, X_WC, radius, length) == pytest.approx(radius)
 
 
+@pytest.mark.slow
 def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(closed_hand):
     """On every box-cylinder contact of the closed hand the exact depth and the scene graph's
     point-pair depth agree to 0.1 mm (they part only where FCL's estimate jumps), and the
     logger's per-pair depth is the exact one."""
-    from drake_wbgrasp.object_geometry import box_in_cylinder_depth
-    from drake_wbgrasp.penetration import ObjectPenetration
+    from drake_wbgrasp.station.object_geometry import box_in_cylinder_depth
+    from drake_wbgrasp.station.penetration import ObjectPenetration
 
     scene, context = closed_hand["scene"], closed_hand["context"]
     query = scene.scene_graph.get_query_output_port().Eval(
@@ -219,3 +169,92 @@ def test_exact_depth_agrees_with_the_scene_graph_on_a_closed_hands_contacts(clos
         assert exact == pytest.approx(pair.depth, abs=1e-4), inspector.GetName(box)
         # What the logger's watch takes for the pair (`ObjectPenetration.deepest`).
         assert penetration.deepest(query, [pair]) == exact
+
+
+def _backing_station(gap: float, monkeypatch):
+    """A grasp station (physics) with a 5 cm sphere `gap` m behind the palm's backing
+    (negative: inside it) at the robot's default configuration, the station inside a
+    diagram with the probe logger on its ports. Every collision surface of the shipped hand
+    is a tactile region, so the station is built from a robot description that leaves the
+    backing out of its regions: a model with one untracked collision box. Returns
+    (station, logger, diagram, context)."""
+    import dataclasses
+
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_wbgrasp.station import hydroelastic, robots
+    from drake_wbgrasp.station.hydroelastic import make_hydroelastic_station
+    from drake_wbgrasp.station.penetration import ObjectPenetration
+    from drake_wbgrasp.trial.logger import ProbeLogger
+
+    probe = make_hydroelastic_station(Scenario())  # only to find where the backing is
+    plant, inspector = probe.scene.plant, probe.scene.scene_graph.model_inspector()
+    (backing,) = [g for g in probe.scene.robot_geometries
+                  if inspector.GetName(g).endswith("::palm_backing")]
+    X_WG = plant.GetBodyFromFrameId(inspector.GetFrameId(backing)).EvalPoseInWorld(
+        plant.CreateDefaultContext()).multiply(inspector.GetPoseInFrame(backing))
+    outward = X_WG.rotation().col(2) * -1.0  # the backing's back face: its -z
+    back = X_WG.multiply([0.0, 0.0, -0.5 * inspector.GetShape(backing).height()])
+    radius = 0.05
+    centre = back + (radius + gap) * outward
+    scenario = load_scenario(text="object: !Sphere {radius: %g, position: [%r, %r, %r]}"
+                             % (radius, *map(float, centre)))
+
+    def without_backing(scenario):
+        kwargs = robots.scene_kwargs(scenario)
+        spec = kwargs["spec"]
+        kwargs["spec"] = dataclasses.replace(spec, tactile_regions=tuple(
+            r for r in spec.tactile_regions if r != "palm_backing"))
+        return kwargs
+
+    monkeypatch.setattr(hydroelastic, "scene_kwargs", without_backing)
+    station = make_hydroelastic_station(scenario)
+    assert "palm_backing" not in station.scene.region_geometry
+    builder = DiagramBuilder()
+    builder.AddSystem(station.diagram)
+    logger = builder.AddSystem(ProbeLogger(
+        spaces=scenario.opposition_spaces, period=scenario.controller.period,
+        penetration=ObjectPenetration(station.scene.object_geometry, scenario.object)))
+    for port in ("query_object", "untracked_contacts"):
+        builder.Connect(station.diagram.GetOutputPort(port), logger.GetInputPort(port))
+    na = station.scene.plant.num_actuated_dofs(station.scene.robot)
+    hold = builder.AddSystem(ConstantVectorSource(np.zeros(2 * na)))  # the default pose
+    builder.Connect(hold.get_output_port(), station.diagram.GetInputPort("desired_state"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    logger_context = logger.GetMyMutableContextFromRoot(context)
+    logger.GetInputPort("probes_done").FixValue(logger_context, [0.0])
+    logger.GetInputPort("last_probe").FixValue(logger_context, None)
+    return station, logger, diagram, context
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gap, untracked", [(-0.002, 1), (0.002, 0)])
+def test_robot_geometry_that_is_no_tactile_region_is_counted_not_sensed(gap, untracked,
+                                                                      monkeypatch):
+    """The palm's backing, not a tactile region here, 2 mm into a sphere: after a plant
+    step the station counts one untracked contact and no tactile region feels a force; the
+    logger's watch keeps the count and writes it into the next probe's row. 2 mm clear of
+    it: none, 0."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.analysis import Simulator
+
+    from drake_wbgrasp.controller.probe import ProbeSnapshot
+
+    station, logger, diagram, context = _backing_station(gap, monkeypatch)
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(0.02)
+    station_context = station.diagram.GetMyContextFromRoot(context)
+    assert station.diagram.GetOutputPort("untracked_contacts").Eval(station_context)[0] \
+        == untracked
+    assert not station.diagram.GetOutputPort("tactile_force").Eval(station_context).any()
+    logger_context = logger.GetMyMutableContextFromRoot(context)
+    assert logger_context.get_abstract_state(0).get_value().running_untracked == untracked
+    snapshot = ProbeSnapshot(probe=1, time=0.02, space_index=0, regions=(),
+                             positions=np.zeros((0, 3)), normals=np.zeros((0, 3)),
+                             forces=np.zeros(0), displacements=np.zeros((0, 3)))
+    logger.GetInputPort("last_probe").FixValue(logger_context, AbstractValue.Make(snapshot))
+    logger.GetInputPort("probes_done").FixValue(logger_context, [1.0])
+    simulator.AdvanceTo(0.04)
+    (row,) = logger.log(logger_context)
+    assert row["untracked_contacts"] == untracked

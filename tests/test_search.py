@@ -10,7 +10,7 @@ import dataclasses
 
 import pytest
 
-from drake_wbgrasp.search import BestGrasp, Decision, SearchState, judge_probe, remember
+from drake_wbgrasp.grasp.search import BestGrasp, Decision, SearchState, judge_probe, remember
 
 NOISE, SHRINK, MIN_SCALE = 0.1, 0.5, 0.125
 
@@ -134,3 +134,41 @@ def test_remember_fills_in_the_best_grasp_only_for_its_own_probe():
     again = remember(dut, 3, lift_opening="o")
     assert (again.best.q_lift, again.best.pending, again.best.lift_opening) == (
         "q", ("targets",), "o")
+
+
+def test_the_real_trials_checker_follows_the_search():
+    """guarantees.assert_search, which checks the rows of every real trial the tests run,
+    accepts rows the search itself decided (a new best, a step within the noise, a rise,
+    an incomplete probe, a new best again) and rejects each kind of broken bookkeeping: a
+    new best that keeps a shrunk step, a best that rises, a backtrack at full step."""
+    from guarantees import assert_search
+
+    from drake_wbgrasp.scenario.schema import load_scenario
+
+    scenario = load_scenario()
+    config = scenario.controller
+    noise = scenario.opposition_spaces[0].regrasp_noise
+    full = 0.01  # the step's length at full scale, m
+    search, rows = SearchState(), []
+    for probe, (error, complete) in enumerate(
+            [(2.0, True), (1.9, True), (1.9 + noise / 2, True), (2.5, True), (0.5, False),
+             (1.8, True)], start=1):
+        decision, search = judge_probe(
+            search, probe=probe, error=error, complete=complete, space_index=0, noise=noise,
+            shrink=config.backtrack_shrink, min_scale=config.min_step_scale)
+        rows.append({
+            "probe": probe, "opposition_space": scenario.opposition_spaces[0].name,
+            "complete": int(complete), "error": error, "decision": decision.value,
+            "attempts": 0 if complete else config.max_reacquire,
+            "step_scale": search.scale, "step_length": full * search.scale,
+            "best_probe": search.best.probe, "best_error": search.best.error})
+    assert [row["decision"] for row in rows] == [
+        "step", "step", "step", "backtrack", "backtrack", "step"]
+    assert assert_search(rows, scenario) == {"new_best": 3, "step": 4, "backtrack": 2,
+                                             "hold": 0}
+    for probe, field, value in ((6, "step_scale", 0.25), (4, "best_error", 2.5),
+                                (4, "step_length", full)):
+        broken = [dict(row) for row in rows]
+        broken[probe - 1][field] = value
+        with pytest.raises(AssertionError):
+            assert_search(broken, scenario)

@@ -15,13 +15,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import fakes
 import numpy as np
 import pytest
 
-from drake_wbgrasp.errors import InputError
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, records
-from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.scenario.errors import InputError
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.scenario.schema import load_scenario
 from drake_wbgrasp.sweep import cli, figure, grid, table
 
 REPO = Path(__file__).resolve().parents[1]
@@ -142,6 +143,7 @@ def swept(tmp_path_factory) -> Path:
     return out_dir
 
 
+@pytest.mark.slow
 def test_a_two_point_grid_end_to_end(swept):
     """sweep.csv has a row per point with its value, verdicts, complete share,
     physics; each point folder is a results folder of its own scenario."""
@@ -179,6 +181,7 @@ def test_a_two_point_grid_end_to_end(swept):
     assert (swept / "sweep.png").read_bytes().startswith(PNG_MAGIC)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["deleted", "half-done"])
 def test_resume_keeps_the_complete_point_and_matches(swept, tmp_path, capsys, how):
     """A sweep whose second point was lost (or half done) and whose sweep.csv is
@@ -204,6 +207,7 @@ def test_resume_keeps_the_complete_point_and_matches(swept, tmp_path, capsys, ho
         swept / "points" / second.name / "probes.csv")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv, words", [
     ([*STEP_GRID[:1], "controller.step_size=0.125,0.5", "--resume"],
      "holds a sweep of another grid"),
@@ -259,8 +263,9 @@ def test_a_bad_field_or_value_is_one_line_exit_2_nothing_written(tmp_path, capsy
 
 
 class FakeRunner:
-    """Deterministic in the scenario and the trial; Ctrl-C after `stop_after`
-    trials in all; the jobs in `fail` fail."""
+    """Deterministic in the scenario and the trial; Ctrl-C after `stop_after` trials in
+    all; the jobs in `fail` fail. Its rows and physics are the real ones' fields
+    (`fakes`), each probe in the space the real schedule gives it."""
 
     def __init__(self, scenario, calls: list, stop_after, fail):
         self.scenario, self._calls = scenario, calls
@@ -273,19 +278,24 @@ class FakeRunner:
         step = self.scenario.controller.step_size
         rng = np.random.default_rng([self.scenario.seed, int(1000 * step),
                                      EXPERIMENTS.index(experiment), trial])
-        rows = [{"probe": probe, "opposition_space": "palmar", "contacts": "a;b",
-                 "n_contacts": 2, "net_force": 2.0 * step * math.exp(-probe / 3) + rng.random(),
-                 "net_moment": 0.1 * rng.random(), "complete": int(rng.random() < 0.8),
-                 "sim_time": 0.1 * probe}
-                for probe in range(1, self.scenario.experiment.probes + 1)]
+        rows = []
+        for probe in range(1, self.scenario.experiment.probes + 1):
+            space = fakes.space_of_probe(self.scenario, experiment, probe)
+            complete = rng.random() < 0.8
+            contacts, missing = fakes.touching(space, rng, complete=complete)
+            # An incomplete probe holds (no step), as with no best grasp to go back to.
+            rows.append(fakes.probe_row(
+                probe, space.name, contacts=contacts, missing=missing,
+                net_force=2.0 * step * math.exp(-probe / 3) + rng.random(),
+                net_moment=0.1 * rng.random(), complete=int(complete),
+                decision="step" if complete else "hold",
+                step_length=step if complete else 0.0, sim_time=0.1 * probe))
         failed = (experiment, trial) in self._fail
-        return {"experiment": experiment, "trial": trial,
-                "status": "failed" if failed else "ok",
-                "message": "it diverged" if failed else "", "wall_s": 0.01,
-                "initial_condition": {"yaw_deg": float(rng.random())},
-                "physics": {"max_penetration_m": 0.002 * rng.random(),
-                            "min_joint_limit_margin_rad": 0.1 * rng.random()},
-                "probes": rows}
+        return fakes.result(self.scenario, experiment, trial, rows,
+                            status="failed" if failed else "ok",
+                            message="it diverged" if failed else "",
+                            max_penetration_m=0.002 * rng.random(),
+                            min_joint_limit_margin_rad=0.1 * rng.random())
 
 
 class FakeRunners:

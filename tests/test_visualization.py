@@ -9,9 +9,9 @@ import pytest
 from pydrake.geometry import Meshcat
 
 from drake_wbgrasp import visualization
-from drake_wbgrasp.scenario import load_scenario
-from drake_wbgrasp.scene import TACTILE_REGIONS
-from drake_wbgrasp.trial import TrialRunner
+from drake_wbgrasp.scenario.schema import load_scenario
+from drake_wbgrasp.station.scene import TACTILE_REGIONS
+from drake_wbgrasp.trial.runner import TrialRunner
 
 SCENARIO = "experiment: {trials: 1, probes: 3, switch_probe: 2}"
 EXPERIMENT, TRIAL = "proximal-distal", 0
@@ -43,6 +43,7 @@ def visualized(scenario, meshcat):
     return runner, runner.run(EXPERIMENT, TRIAL)
 
 
+@pytest.mark.slow
 def test_replay_html_holds_the_scene(replay):
     """The file is Meshcat's self-contained page with the robot, the cylinder,
     the contact drawing and an animation of them."""
@@ -70,6 +71,7 @@ def test_replay_html_holds_the_scene(replay):
         assert moving in animations[0], moving
 
 
+@pytest.mark.slow
 def test_visualizer_leaves_the_physics_alone(scenario, visualized):
     """The visualized trial's probe rows equal a plain TrialRunner's, exactly."""
     _, result = visualized
@@ -78,6 +80,7 @@ def test_visualizer_leaves_the_physics_alone(scenario, visualized):
     assert result.probes == plain.probes
 
 
+@pytest.mark.slow
 def test_contact_visualizer_only_reads_the_tactile_ports(visualized):
     """It has no outputs and no state, and reads the grasp diagram's exported
     tactile ports."""
@@ -97,6 +100,7 @@ def test_contact_visualizer_only_reads_the_tactile_ports(visualized):
         assert connections[("contact_visualizer", index)] == ("grasp", f"tactile_{port}")
 
 
+@pytest.mark.slow
 def test_explain_probe_recomputes_the_controllers_displacements(scenario, visualized):
     """The breakdown's displacements are the snapshot's, its moment step leaves
     f unchanged to first order, and its errors are the logged error."""
@@ -122,6 +126,7 @@ def test_explain_probe_recomputes_the_controllers_displacements(scenario, visual
     assert math.isclose(dut.error, result.probes[-1]["error"], rel_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_sensed_contacts_lie_on_the_true_surface(scenario, visualized):
     """Sensed positions are within 2 mm of the cylinder's side and sensed
     normals within 10 degrees of its true inward normals."""
@@ -135,6 +140,7 @@ def test_sensed_contacts_lie_on_the_true_surface(scenario, visualized):
         assert error.normal_error_deg < 10.0, error
 
 
+@pytest.mark.slow
 def test_sensed_contacts_now_match_the_sensor(scenario, visualized):
     """sensed_contacts reads the regions above the force threshold, with unit normals."""
     runner, _ = visualized
@@ -146,6 +152,7 @@ def test_sensed_contacts_now_match_the_sensor(scenario, visualized):
         assert math.isclose(np.linalg.norm(normal), 1.0, rel_tol=1e-9)
 
 
+@pytest.mark.slow
 def test_draw_probe_and_plot(scenario, meshcat, visualized):
     """draw_probe puts each contact in Meshcat; the cross-section plot draws them."""
     from matplotlib.figure import Figure
@@ -160,9 +167,10 @@ def test_draw_probe_and_plot(scenario, meshcat, visualized):
     assert len(axes.lines) == 1 + len(snapshot.regions)  # the surface and a dot each
 
 
+@pytest.mark.slow
 def test_fingers_across_axis_at_the_start(scenario, visualized):
     """The start's finger direction is the sampled yaw from across the axis."""
-    from drake_wbgrasp.trial import sample_initial_condition
+    from drake_wbgrasp.trial.starts import sample_initial_condition
 
     runner, _ = visualized
     grasp, context = visualization.show_start(runner, EXPERIMENT, TRIAL)
@@ -179,6 +187,7 @@ def test_opposition_angle():
     assert visualization.opposition_angle_deg(math.sqrt(2.0)) == pytest.approx(90.0)
 
 
+@pytest.mark.slow
 def test_experiments_command_records_one_html_replay_per_trial(tmp_path):
     """`--record DIR` writes a replay per trial holding the scene, beside the usual outputs."""
     from drake_wbgrasp.experiments.cli import main

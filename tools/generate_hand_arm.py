@@ -238,6 +238,31 @@ CUP_RATIO = 0.5
 # atan2(n_x, n_z)), at the same places: a variant for the sensitivity sweep.
 PAD_TILTS = ((-0.15, 0.5, 0.0), (0.0, -0.45, 0.0))
 GRASPIT_PAD_TILTS = ((0.0091, 0.1247, 0.0), (-0.0125, 0.2556, 0.0))
+# `--pads graspit`: [G]'s own palm (models/sdf/README.md, "The GraspIt!
+# palm"): the two pads' faces on [G]'s palm surface as fitted from
+# iv/right_palm.iv, centred at the thenar crest (40.29, -20.09, 19.84) mm
+# and under the index and middle knuckles (76.41, -15.56, -2.55) mm with the
+# fitted normals, the thenar pad thick enough to stand on the palm; [G]'s
+# finger and thumb bases 16.6 mm below its palm frame; [ours] the palm's and
+# the palm cup's backings lowered under the finger-base pad (faces at
+# -8 mm), the ulnar pad's face at the finger-base pad's height. None: the
+# project's groove.
+GRASPIT_PADS = (
+    ((0.040, 0.034, 0.020), (0.04029, -0.02009, 0.01984), (0.1244, -0.0091, 0.9922)),
+    ((0.026, 0.050, 0.010), (0.07641, -0.01556, -0.00255), (0.2529, 0.0125, 0.9674)),
+)
+GRASPIT_FINGER_AXIS_Z = -0.0166
+GRASPIT_BACKING_FACE_Z = -0.008
+PALM_SHAPE = None
+
+
+def _pad_pose(size, face_centre, normal) -> tuple:
+    """The pose (x, y, z, roll, pitch, yaw) of a box pad whose outer face
+    (+z) is centred at face_centre with this outward normal."""
+    n = [v / math.sqrt(sum(c * c for c in normal)) for v in normal]
+    roll, pitch = -math.asin(n[1]), math.atan2(n[0], n[2])
+    centre = [c - n_i * size[2] / 2 for c, n_i in zip(face_centre, n, strict=True)]
+    return (*centre, roll, pitch, 0.0)
 
 
 # Palm frame P [ours]: origin at the wrist, x toward the fingers, z out of the
@@ -247,13 +272,12 @@ PALM_FACE_Z = 0.0  # the palm backing's face; pads stand proud of it
 FINGER_AXIS_Z = -0.002
 
 
-def hand() -> str:
-    text = ""
-    # Palm: the rigid part (thumb side, index and middle bases).  The backing
-    # is recessed below the two pads and is not tactile.
-    palm_boxes = [
-        Box("palm_backing", (0.095, 0.0525, 0.02), (0.0475, -0.01425, -0.01, 0, 0, 0),
-            False, SKIN),
+def _palm_pads() -> list:
+    if PALM_SHAPE == "graspit":
+        return [Box(name, size, _pad_pose(size, centre, normal), True, PAD)
+                for name, (size, centre, normal) in zip(
+                    ("palm_thumb_base", "palm_finger_base"), GRASPIT_PADS, strict=True)]
+    return [
         # Thenar pad (base of the thumb) [ours]: raised and tilted toward the
         # palm's centre (about +y by 0.5 rad, so its normal leans toward the
         # fingers, and a little toward the ulnar side), so that with the
@@ -265,6 +289,20 @@ def hand() -> str:
         # toward the palm's centre.
         Box("palm_finger_base", (0.026, 0.050, 0.010), (0.074, -0.015, 0.008, *PAD_TILTS[1]),
             True, PAD),
+    ]
+
+
+def hand() -> str:
+    text = ""
+    backing_z = (GRASPIT_BACKING_FACE_Z if PALM_SHAPE == "graspit" else PALM_FACE_Z) - 0.01
+    # Palm: the rigid part (thumb side, index and middle bases).  The backing
+    # is recessed below the two pads; like every collision surface of the
+    # hand it is tactile [ours: the paper's simulation senses every contact,
+    # and a surface the closing guard cannot feel is pressed on unguarded].
+    palm_boxes = [
+        Box("palm_backing", (0.095, 0.0525, 0.02), (0.0475, -0.01425, backing_z, 0, 0, 0),
+            True, SKIN),
+        *_palm_pads(),
     ]
     text += link("palm", "wrist_pitch_link", (0, 0, 0, 0, math.pi / 2, 0), 0.4,
                  palm_boxes, com=(0.0475, -0.01, -0.005), inertia_size=(0.095, 0.0525, 0.03))
@@ -278,10 +316,11 @@ def hand() -> str:
     # finger and the ulnar pad ride on `palm_cup`, the ring on `ring_cup`,
     # coupled to it at CUP_RATIO.
     cup_y = 0.012
+    ulnar_z = GRASPIT_PADS[1][1][2] - 0.004 if PALM_SHAPE == "graspit" else 0.002
     cup_boxes = [
-        Box("palm_cup_backing", (0.090, 0.0285, 0.02), (0.045, 0.01425, -0.01, 0, 0, 0),
-            False, SKIN),
-        Box("palm_ulnar", (0.050, 0.024, 0.008), (0.040, 0.015, 0.002, 0, 0, 0), True, PAD),
+        Box("palm_cup_backing", (0.090, 0.0285, 0.02), (0.045, 0.01425, backing_z, 0, 0, 0),
+            True, SKIN),
+        Box("palm_ulnar", (0.050, 0.024, 0.008), (0.040, 0.015, ulnar_z, 0, 0, 0), True, PAD),
     ]
     text += link("palm_cup", "palm", (0, cup_y, 0, 0, 0, 0), 0.1, cup_boxes,
                  com=(0.045, 0.014, -0.005), inertia_size=(0.09, 0.0285, 0.02))
@@ -297,8 +336,9 @@ def hand() -> str:
     # [G]; the distal joint is driven by the middle one at 1:1 with [G]'s
     # +5.9 degrees.
     flex_axis = (0, -1, 0)  # flexion curls the finger toward +z (the palm side)
+    axis_z = _finger_axis_z()
     for name, base in (("index", (0.088, -0.027)), ("middle", (0.088, -0.003))):
-        text += link(f"{name}_yaw_link", "palm", (base[0], base[1], FINGER_AXIS_Z, 0, 0, 0), 0.01,
+        text += link(f"{name}_yaw_link", "palm", (base[0], base[1], axis_z, 0, 0, 0), 0.01,
                      [Box(f"{name}_yaw_link", (YAW_LINK, 0.016, 0.016), (YAW_LINK / 2, 0, 0, 0, 0, 0),
                           False, SKIN)],
                      collide=False)
@@ -311,12 +351,16 @@ def hand() -> str:
     # middle and distal joints at RING_COUPLING of the proximal one.
     for name, base, parent in (("ring", (0.093, 0.021 - cup_y), "ring_cup"),
                                ("little", (0.090, 0.042 - cup_y), "palm_cup")):
-        text += _phalanges(name, parent, None, base=(base[0], base[1], FINGER_AXIS_Z),
+        text += _phalanges(name, parent, None, base=(base[0], base[1], axis_z),
                            lengths=RING_LENGTHS, flex_axis=flex_axis,
                            middle_driver=(f"{name}_proximal_joint", RING_COUPLING[0], 0.0),
                            distal_mimic=(f"{name}_proximal_joint", RING_COUPLING[1], 0.0))
     text += _thumb()
     return text
+
+
+def _finger_axis_z() -> float:
+    return GRASPIT_FINGER_AXIS_Z if PALM_SHAPE == "graspit" else FINGER_AXIS_Z
 
 
 def _phalanges(name, parent, offset_x, *, lengths, flex_axis, middle_driver, distal_mimic,
@@ -361,7 +405,7 @@ def _thumb() -> str:
     moved from an earlier (0.046, -0.027) to the palm's radial edge
     (0.046, -0.040) so that the thumb does not pass through the thenar pad.
     """
-    text = link("thumb_yoke_link", "palm", (0.046, -0.040, FINGER_AXIS_Z, 0, 0, 0), 0.02,
+    text = link("thumb_yoke_link", "palm", (0.046, -0.040, _finger_axis_z(), 0, 0, 0), 0.02,
                 [Box("thumb_yoke_link", (0.016, 0.010, 0.016), (0, -0.005, 0, 0, 0, 0), False, SKIN)],
                 collide=False)
     text += joint("thumb_yoke", "palm", "thumb_yoke_link", (0, 0, 1), -1.05, 0.09,
@@ -397,17 +441,21 @@ def model_text() -> str:
 def main(argv=None) -> None:
     import argparse
 
-    global RING_COUPLING, CUP_RATIO, PAD_TILTS
+    global RING_COUPLING, CUP_RATIO, PAD_TILTS, PALM_SHAPE
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ring-coupling", metavar="MIDDLE,DISTAL",
                         help="ring and little coupling ratios (default 1.0,1.0)")
     parser.add_argument("--cup-ratio", type=float, help="ring cup ratio (default 0.5)")
-    parser.add_argument("--pads", choices=("groove", "graspit-tilts"), default="groove",
-                        help="the palm pads' tilts (default: the project's groove)")
+    parser.add_argument("--pads", choices=("groove", "graspit-tilts", "graspit"),
+                        default="groove",
+                        help="the palm pads (default: the project's groove; graspit-tilts: "
+                        "[G]'s normals at the project's places; graspit: [G]'s palm)")
     parser.add_argument("--out", default=str(OUT))
     args = parser.parse_args(argv)
     if args.pads == "graspit-tilts":
         PAD_TILTS = GRASPIT_PAD_TILTS
+    if args.pads == "graspit":
+        PALM_SHAPE = "graspit"
     if args.ring_coupling:
         RING_COUPLING = tuple(float(v) for v in args.ring_coupling.split(","))
     if args.cup_ratio is not None:

@@ -27,7 +27,7 @@ import numpy as np
 
 from drake_wbgrasp.experiments.analysis import read_csv, select_ok
 from drake_wbgrasp.experiments.outcomes import search_summary
-from drake_wbgrasp.scenario import load_scenario
+from drake_wbgrasp.scenario.schema import load_scenario
 
 
 def main() -> None:

@@ -31,7 +31,7 @@ def write_scene_html(path: pathlib.Path, *, experiment: str, trial: int, probes:
     from pydrake.geometry import Meshcat
 
     from drake_wbgrasp import visualization
-    from drake_wbgrasp.scenario import load_scenario
+    from drake_wbgrasp.scenario.schema import load_scenario
 
     scenario = load_scenario(
         text=f"experiment: {{probes: {probes}, switch_probe: {switch_probe}}}")

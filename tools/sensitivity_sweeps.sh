@@ -19,11 +19,13 @@ run R --grid "controller.assumed_radius=0.03,0.08"
 run threshold --grid "controller.contact_force_threshold=0.02,0.1"
 run radius --grid "object.radius=0.03,0.05"
 run seed --grid "seed=1"
-# The displacement's stall rule (docs/method.md, "Step"): the progress
-# fraction off, then a speed floor in its place.
-run stall --grid "controller.stall_progress=0.1,0.0"
-run stall_speed --grid "controller.stall_speed=0.001" \
-  --scenario-text "controller: {stall_progress: 0.0}"
-"$PY" tools/sensitivity_table.py "$OUT"/{L,step,model,R,threshold,radius,seed,stall,stall_speed} \
+# The displacement's end rule (docs/method.md, "Step"): the defaults, then
+# the share of its command a motion must carry out a third and three times
+# the default, then no speed-up and no keep-off where the lifted hand is
+# clear of the object (the sensed planes not trusted: assume_convex false,
+# which also keeps the fingers' return at its base rate).
+run stall --grid "controller.stall_share=0.1,0.03,0.3"
+run clearance --grid "controller.assume_convex=false"
+"$PY" tools/sensitivity_table.py "$OUT"/{L,step,model,R,threshold,radius,seed,stall,clearance} \
   > "$OUT/table.md"
 echo "$OUT/table.md"

@@ -1,4 +1,5 @@
 seed: 0
+world: {}
 plant_config:
   time_step: 0.01
   use_sampled_output_ports: true
@@ -41,6 +42,7 @@ controller:
   rate_gain: 10.0
   lift_rate_gain: 25.0
   motion_tolerance: 0.001
+  stall_share: 0.1
   max_phase_time: 1.5
   palm_close_time: 0.6
   palm_return_speed: 0.06
@@ -82,7 +84,7 @@ max_penetration: 0.003
 metric_regions: [palm_thumb_base, palm_finger_base, thumb_distal, index_distal, middle_distal,
   ring_distal, little_distal]
 hold_test:
-  enabled: true
+  enabled: false
   mass_kg: 0.5
   squeeze_rad: 0.1
   settle_s: 0.2

@@ -36,8 +36,9 @@ header records the cores and the load average before and after.
 
 The modules: replay (the physics-only replay and the guard floor),
 closed_loop (closed-loop trials against their replays), throughput (worker
-processes), profiling (cProfile), table (the values and the table), command
-(`run` and `main`).
+processes), profiling (cProfile), table (the values and the table), smoke
+(`--smoke`: the newcomer's first run, `--scenario-name smoke`, timed against
+README's minute), command (`run` and `main`).
 """
 
 from drake_wbgrasp.bench.closed_loop import (

@@ -12,9 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_wbgrasp.bench.replay import build_replay_diagram, simulate_replay
-from drake_wbgrasp.probe import Mode
-from drake_wbgrasp.scenario import Scenario
-from drake_wbgrasp.trial import TrialRunner, sample_initial_condition
+from drake_wbgrasp.controller.probe import Mode
+from drake_wbgrasp.scenario.schema import Scenario
+from drake_wbgrasp.trial.runner import TrialRunner
+from drake_wbgrasp.trial.starts import sample_initial_condition
 
 
 @dataclasses.dataclass
@@ -111,7 +112,7 @@ def initial_positions(runner: TrialRunner, experiment: str, trial: int) -> tuple
     grasp = runner.diagram(experiment)
     start = time.perf_counter()
     context = grasp.diagram.CreateDefaultContext()
-    qa = runner.initial_configuration(
+    qa, _ = runner.start_configuration(
         grasp, sample_initial_condition(runner.scenario, trial), context)
     wall = time.perf_counter() - start
     return wall, grasp.kinematics.full_positions(qa)

@@ -14,10 +14,11 @@ from pathlib import Path
 
 from drake_wbgrasp.bench.closed_loop import measure_closed_vs_physics
 from drake_wbgrasp.bench.profiling import format_profile, profile_trial
+from drake_wbgrasp.bench.smoke import format_smoke, time_smoke_run
 from drake_wbgrasp.bench.table import FULL_RUN_PROBES, format_table, summarize
 from drake_wbgrasp.bench.throughput import measure_throughput
-from drake_wbgrasp.experiment_names import EXPERIMENTS
-from drake_wbgrasp.scenario import Scenario, load_scenario
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.scenario.schema import Scenario, load_scenario
 
 #: Worker counts whose throughput is measured.
 WORKER_COUNTS = (1, 2)
@@ -127,12 +128,20 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--profile", type=int, default=0, metavar="N",
                         help="also cProfile one closed-loop trial and print N top entries")
     parser.add_argument("--out", metavar="DIR", help="write DIR/bench.json")
+    parser.add_argument("--smoke", action="store_true",
+                        help="only time the smoke run (--scenario-name smoke, README's "
+                        "first run) against its minute, and print one line")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parses the command line and runs the bench; 0 on success, 2 on bad input."""
+    """Parses the command line and runs the bench; 0 on success, 2 on bad input
+    (with --smoke: 0 if the smoke run exits 0, else 1)."""
     args = _parser().parse_args(argv)
+    if args.smoke:
+        result = time_smoke_run()
+        print(format_smoke(result))
+        return 0 if result["status"] == 0 else 1
     experiments = list(EXPERIMENTS) if args.experiment == "all" else [args.experiment]
     try:
         scenario = load_scenario(filename=args.scenario, text=args.scenario_text)

@@ -10,8 +10,8 @@ import pstats
 import time
 from pathlib import Path
 
-from drake_wbgrasp.scenario import Scenario
-from drake_wbgrasp.trial import TrialRunner
+from drake_wbgrasp.scenario.schema import Scenario
+from drake_wbgrasp.trial.runner import TrialRunner
 
 
 def _function_name(key) -> str:

@@ -14,9 +14,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus, Leaf
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_wbgrasp.scenario import Scenario
-from drake_wbgrasp.scene import TACTILE_REGIONS, Scene, add_scene
-from drake_wbgrasp.tactile import TactileSensor
+from drake_wbgrasp.scenario.schema import Scenario
+from drake_wbgrasp.station.scene import TACTILE_REGIONS, Scene, add_scene
+from drake_wbgrasp.station.tactile import TactileSensor
 
 
 @dataclasses.dataclass

@@ -7,8 +7,8 @@ import math
 import resource
 import statistics
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
-from drake_wbgrasp.scenario import ExperimentConfig
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.scenario.schema import ExperimentConfig
 
 #: The full default run the extrapolation is for: every experiment, with the
 #: default trials and probes (paper section 5: 40 x 40).

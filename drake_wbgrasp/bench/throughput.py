@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from drake_wbgrasp.experiments import executors
 from drake_wbgrasp.experiments.simulation import TrialRunners
-from drake_wbgrasp.scenario import Scenario, scenario_to_yaml
+from drake_wbgrasp.scenario.schema import Scenario, scenario_to_yaml
 
 
 def _peak_memory_mb() -> float:

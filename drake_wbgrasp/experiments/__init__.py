@@ -18,11 +18,11 @@ see docs/scaling.md). An interrupted run is finished with ``--resume``
     compare      two results folders side by side (`python -m ...compare A B`).
 
 Importing the package needs no drake; loading a scenario and running trials
-do (`simulation`, `drake_wbgrasp.scenario`).
+do (`simulation`, `drake_wbgrasp.scenario.schema`).
 """
 
-from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiments.cli import main
 from drake_wbgrasp.experiments.runner import run
+from drake_wbgrasp.scenario.errors import InputError
 
 __all__ = ["InputError", "main", "run"]

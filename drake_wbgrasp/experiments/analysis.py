@@ -12,6 +12,7 @@ and the summary (`report`) are computed from these.
 from __future__ import annotations
 
 import csv
+import gzip
 import math
 import os
 from collections.abc import Iterable, Mapping
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
 __all__ = ["EXPERIMENTS", "Trajectories", "failed_counts", "finite", "format_number",
            "nan_mean", "nan_median", "nan_std", "paired_t", "per_probe_stats", "read_csv",
@@ -33,12 +34,14 @@ def read_csv(path: str | os.PathLike) -> list[dict[str, str]]:
     """Reads a CSV file written by the experiments.
 
     Args:
-        path: probes.csv or trials.csv.
+        path: probes.csv or trials.csv, or the same gzip-compressed (a name
+            ending in .gz, as the committed results keep probes.csv).
 
     Returns:
         One dict per row, keyed by column name, values as strings.
     """
-    with open(path, newline="", encoding="utf-8") as stream:
+    opener = gzip.open if str(path).endswith(".gz") else open
+    with opener(path, "rt", newline="", encoding="utf-8") as stream:
         return list(csv.DictReader(stream))
 
 

@@ -21,7 +21,6 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments.analysis import (
     Trajectories,
     finite,
@@ -31,6 +30,7 @@ from drake_wbgrasp.experiments.analysis import (
     trajectories,
 )
 from drake_wbgrasp.experiments.analysis import format_number as _num
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
 # The paper's probe count and switch probe (section 5: "40 trials composed of
 # 40 tactile probes each"; 5.3: "the proximal controller for the first 20

@@ -4,10 +4,11 @@ experiments.
 `main` only turns the command line into a run: the scenario is built in
 layers as Drake's hardware_sim builds its own (the defaults, `--scenario-name
 NAME` from the shipped drake_wbgrasp/scenarios.yaml, `--scenario FILE`,
-`--object SHAPE`, `--scenario-text YAML`, then each shortcut such as `--trials 2` as the YAML
-fragment `experiment: {trials: 2}`), and `runner.run` checks it once and runs
-it (see drake_wbgrasp.experiments.runner for what is written, when, and how a
-run is resumed).
+`--object SHAPE`, `--world WORLD`, `--scenario-text YAML`, then each
+shortcut such as `--trials 2` as the YAML fragment `experiment: {trials:
+2}`), and `runner.run` checks it once and runs it (see
+drake_wbgrasp.experiments.runner for what is written, when, and how a run
+is resumed).
 
 Where trials run:
     --workers 1       in this process.
@@ -33,10 +34,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from drake_wbgrasp.errors import InputError
-from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments.runner import EXIT_BAD_INPUT, check_out_dir, run, select_experiments
 from drake_wbgrasp.experiments.simulation import TrialRunners, ViewerOptions
+from drake_wbgrasp.scenario.errors import InputError
+from drake_wbgrasp.scenario.names import ALL, EXPERIMENTS
 
 #: The shortcuts: (option, metavar, the scenario field it sets, help). Each is
 #: a YAML layer over the scenario (`--trials 2`: `experiment: {trials: 2}`).
@@ -87,7 +88,8 @@ def _parser() -> argparse.ArgumentParser:
         description="Runs the experiments of Platt, Fagg & Grupen (ICRA 2003) §5 "
         "and writes probes.csv, trials.csv, scenario.yaml, figures, summary.json "
         "and report.md. The scenario is built in layers: the defaults, then "
-        "--scenario-name, --scenario FILE, --object, --scenario-text, then the shortcuts. "
+        "--scenario-name, --scenario FILE, --object, --world, --scenario-text, then the "
+        "shortcuts. "
         "Exit status: 0 all trials ok, 1 some failed, 2 bad input, 130/143 "
         "interrupted (finish with --resume).",
     )
@@ -135,14 +137,41 @@ def add_scenario_options(parser: argparse.ArgumentParser) -> None:
                         help="the object's shape with its defaults, applied over --scenario "
                         "and under --scenario-text: " + ", ".join(_shape_names())
                         + " (docs/objects.md)")
+    parser.add_argument("--world", metavar="WORLD",
+                        help="the world, with its defaults, applied over --scenario and "
+                        "--object and under --scenario-text: " + ", ".join(_world_names())
+                        + " (hydroelastic: Drake's physics, the default; kinematic: the "
+                        "paper's own setting, docs/kinematic.md)")
     parser.add_argument("--scenario-text", metavar="YAML",
-                        help="scenario YAML applied over --scenario and --object")
+                        help="scenario YAML applied over --scenario, --object and --world")
 
 
 def _shape_names() -> list[str]:
-    from drake_wbgrasp.objects import SHAPES
+    from drake_wbgrasp.scenario.objects import SHAPES
 
     return list(SHAPES)
+
+
+def _world_names() -> list[str]:
+    from drake_wbgrasp.scenario.world import WORLD_TYPES
+
+    return list(WORLD_TYPES)
+
+
+def world_option_layer(name: str):
+    """`--world NAME` as a layer: `world: !Name {}` (the world's defaults, or
+    the current world's fields if it is that world).
+
+    Raises:
+        InputError: an unknown world.
+    """
+    from drake_wbgrasp.scenario.world import WORLD_TYPES, world_tag
+    from drake_wbgrasp.scenario.yaml_layers import YamlLayer
+
+    if name not in WORLD_TYPES:
+        raise InputError("--world", name, f"one of {', '.join(WORLD_TYPES)}")
+    return YamlLayer(label="--world", option="--world", typed=name,
+                     text=f"world: {world_tag(WORLD_TYPES[name])} {{}}\n")
 
 
 def object_option_layer(shape: str):
@@ -152,8 +181,8 @@ def object_option_layer(shape: str):
     Raises:
         InputError: an unknown shape.
     """
-    from drake_wbgrasp.objects import SHAPES, shape_tag
-    from drake_wbgrasp.yaml_layers import YamlLayer
+    from drake_wbgrasp.scenario.objects import SHAPES, shape_tag
+    from drake_wbgrasp.scenario.yaml_layers import YamlLayer
 
     if shape not in SHAPES:
         raise InputError("--object", shape, f"one of {', '.join(SHAPES)}")
@@ -164,8 +193,8 @@ def object_option_layer(shape: str):
 def scenario_layers(args: argparse.Namespace) -> list:
     """The scenario's layers, in the order they apply (from the options of
     `add_scenario_options`)."""
-    from drake_wbgrasp.scenario import named_scenario
-    from drake_wbgrasp.yaml_layers import YamlLayer, option_layer
+    from drake_wbgrasp.scenario.schema import named_scenario
+    from drake_wbgrasp.scenario.yaml_layers import YamlLayer, option_layer
 
     layers = []
     if args.scenario_name is not None:
@@ -177,6 +206,8 @@ def scenario_layers(args: argparse.Namespace) -> list:
                                 filename=args.scenario))
     if getattr(args, "object", None) is not None:
         layers.append(object_option_layer(args.object))
+    if getattr(args, "world", None) is not None:
+        layers.append(world_option_layer(args.world))
     if args.scenario_text is not None:
         layers.append(YamlLayer(label="--scenario-text", option="--scenario-text",
                                 text=args.scenario_text))
@@ -231,8 +262,8 @@ def main(argv: Sequence[str] | None = None, *, runner_factory=None) -> int:
     """
     # drake's YAML reader, imported once a run is built: importing the package,
     # and --help, need no drake.
-    from drake_wbgrasp.scenario import scenario_from_layers
-    from drake_wbgrasp.yaml_layers import name_by_option
+    from drake_wbgrasp.scenario.schema import scenario_from_layers
+    from drake_wbgrasp.scenario.yaml_layers import name_by_option
 
     argv = list(sys.argv[1:] if argv is None else argv)
     layers = []

@@ -1,7 +1,8 @@
 """The columns of probes.csv and trials.csv, and how their cells are written.
 
-probes.csv has the columns of PROBE_COLUMNS, the one place they are named
-(add a column here and to the logger's probe row). trials.csv's columns flow
+probes.csv has the columns of PROBE_COLUMNS: the experiment, the trial and
+a probe row's fields (`trial.result.PROBE_ROW_KEYS`: add a field there and to
+the logger's probe row). trials.csv's columns flow
 from the results: TRIAL_LEADING_COLUMNS, then every initial-condition key,
 then every physics key, then every outcome key (in the order the results
 first name them), then TIMING_COLUMNS, the only cells that differ between runs of one scenario.
@@ -14,36 +15,13 @@ import io
 import numbers
 from collections.abc import Mapping, Sequence
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
+from drake_wbgrasp.scenario.names import EXPERIMENTS
+from drake_wbgrasp.trial.result import PROBE_ROW_KEYS
 
-#: The columns of probes.csv, in order (see drake_wbgrasp.logger.probe_row).
-PROBE_COLUMNS = (
-    "experiment",
-    "trial",
-    "probe",
-    "opposition_space",
-    "net_force",
-    "net_moment",
-    "net_force_all",
-    "net_moment_all",
-    "n_contacts",
-    "contacts",
-    "space_net_force",
-    "space_net_moment",
-    "error",
-    "complete",
-    "missing",
-    "attempts",
-    "decision",
-    "step_scale",
-    "step_length",
-    "moment_share",
-    "best_probe",
-    "best_error",
-    "sim_time",
-    "max_penetration",
-    "untracked_contacts",
-)
+#: The columns of probes.csv, in order: the experiment, the trial, then a
+#: probe row's fields (`trial.result.PROBE_ROW_KEYS`, the one place they are
+#: named; `trial.logger.probe_row` writes them).
+PROBE_COLUMNS = ("experiment", "trial", *PROBE_ROW_KEYS)
 
 #: trials.csv's first columns.
 TRIAL_LEADING_COLUMNS = ("experiment", "trial", "status", "message")

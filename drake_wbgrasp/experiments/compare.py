@@ -6,7 +6,8 @@ matched by (experiment, trial[, probe]), the largest absolute and relative
 difference of each numeric column and how many cells of each other column
 differ (timing columns, wall_s, are left out); for summary.json, the same per
 number (list positions pooled, claims by id; the run's timings left out); and
-whether every claim's verdict agrees.
+whether every claim's verdict agrees. A folder may hold probes.csv
+gzip-compressed, as probes.csv.gz (the committed docs/results do).
 
 Exit status: 0 every claim's verdict agrees, 1 some verdict differs, 2 bad
 input (a folder or file missing or unreadable). Needs no drake.
@@ -22,9 +23,9 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiments.analysis import read_csv
 from drake_wbgrasp.experiments.columns import TIMING_COLUMNS
+from drake_wbgrasp.scenario.errors import InputError
 
 #: The files compared, and the columns that identify a row of each CSV file.
 TABLE_KEYS = {"probes.csv": ("experiment", "trial", "probe"),
@@ -166,11 +167,15 @@ def _load(folder: Path) -> dict:
     loaded = {}
     try:
         for name in TABLE_KEYS:
-            loaded[name] = read_csv(folder / name)
+            path = folder / name
+            compressed = folder / f"{name}.gz"
+            loaded[name] = read_csv(compressed if not path.exists() and compressed.exists()
+                                    else path)
         loaded[SUMMARY] = json.loads((folder / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError) as error:
         raise InputError("folder", str(folder),
-                         f"a results folder with probes.csv, trials.csv and summary.json "
+                         f"a results folder with probes.csv (or probes.csv.gz), trials.csv "
+                         f"and summary.json "
                          f"({type(error).__name__}: {error})") from None
     return loaded
 

@@ -36,7 +36,6 @@ from concurrent import futures
 
 import pebble
 
-from drake_wbgrasp.errors import one_line
 from drake_wbgrasp.experiments.records import (
     Job,
     failed_result,
@@ -44,6 +43,7 @@ from drake_wbgrasp.experiments.records import (
     plain_result,
     result_to_dict,
 )
+from drake_wbgrasp.scenario.errors import one_line
 
 # [ours] A job whose worker process dies is run again on a fresh worker, up to
 # this many attempts in all; then it is lost (for trials: recorded as failed,

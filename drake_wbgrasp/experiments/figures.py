@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments.analysis import Trajectories, nan_mean, nan_std, trajectories
 from drake_wbgrasp.experiments.claims import FORCE_CONVERGED_N, STUCK_FORCE_N
 from drake_wbgrasp.experiments.files import atomic_write_bytes
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
 # (file name, experiment, field, title) of each figure after the paper's.
 PAPER_FIGURES = (

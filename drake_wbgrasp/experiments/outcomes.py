@@ -4,7 +4,7 @@
 Pure functions over probes.csv and trials.csv rows (no drake). The search's
 numbers come from the probe columns the controller logs (complete, attempts,
 decision, step_scale, step_length, moment_share; docs/method.md),
-the grasps' from trials.csv's outcome columns (drake_wbgrasp.outcome).
+the grasps' from trials.csv's outcome columns (drake_wbgrasp.trial.outcome).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments.analysis import format_number, to_float
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
 #: The sawtooth measure skips the first probes, which descend from the start.
 SAWTOOTH_FROM_PROBE = 10
@@ -99,6 +99,46 @@ def search_summary(rows: Iterable[Mapping], experiment: str,
             tip: _share(tip in _touching(r, None) for r in distal)
             for tip in FINGERTIPS} if distal else {},
     }
+
+
+def _segments(trial: Sequence[Mapping]) -> list[tuple[str, list[Mapping]]]:
+    """A trial's probes cut where the active opposition space changes:
+    (space, probes) in order (proximal-distal has two)."""
+    return [(space, list(group)) for space, group in
+            itertools.groupby(trial, key=lambda row: row.get("opposition_space", ""))]
+
+
+def error_summary(rows: Iterable[Mapping], experiment: str) -> dict:
+    """Whether the search lowers its own error, per active space of one
+    experiment (proximal-distal: its palmar stage, then its thumb-fingers
+    stage), over its successful trials: the active space's error (probes.csv
+    `error`, eps = f'f + m'm / L^2) of each trial's first, best (least) and
+    last complete probe in that space, their medians over the trials, the
+    median relative reduction first -> best and first -> last, and the share
+    of trials whose last error is below their first. Incomplete probes are
+    left out: with a virtual finger missing, the error is not a grasp's."""
+    per_space: dict[str, list[tuple[float, float, float]]] = {}
+    for trial in _by_trial(rows, experiment):
+        for space, probes in _segments(trial):
+            errors = [to_float(r.get("error")) for r in probes
+                      if to_float(r.get("complete", 1)) != 0.0]
+            errors = [e for e in errors if math.isfinite(e)]
+            if errors:
+                per_space.setdefault(space, []).append((errors[0], min(errors), errors[-1]))
+    summary = {}
+    for space, triples in per_space.items():
+        first, best, last = (np.array(v) for v in zip(*triples, strict=True))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            to_best, to_last = (first - best) / first, (first - last) / first
+        summary[space] = {
+            "trials": len(triples),
+            "error_first_median": _median(first), "error_best_median": _median(best),
+            "error_last_median": _median(last),
+            "reduction_to_best_median": _median(to_best),
+            "reduction_to_last_median": _median(to_last),
+            "fell_share": _share(last < first),
+        }
+    return summary
 
 
 def outcome_summary(trial_rows: Iterable[Mapping], experiment: str) -> dict:
@@ -186,11 +226,12 @@ def hold_predictors(trial_rows: Iterable[Mapping], experiments: Sequence[str]) -
 
 def summaries(rows: Sequence[Mapping], trial_rows: Sequence[Mapping],
               experiments: Sequence[str], metric_regions: Sequence[str] | None = None) -> dict:
-    """{"search": {experiment: search_summary}, "grasps": {experiment:
-    outcome_summary}, "hold_predictors": hold_predictors} for the
-    experiments that ran."""
+    """{"search": {experiment: search_summary}, "errors": {experiment:
+    error_summary}, "grasps": {experiment: outcome_summary},
+    "hold_predictors": hold_predictors} for the experiments that ran."""
     ran = [name for name in EXPERIMENTS if name in experiments]
     return {"search": {name: search_summary(rows, name, metric_regions) for name in ran},
+            "errors": {name: error_summary(rows, name) for name in ran},
             "grasps": {name: outcome_summary(trial_rows, name) for name in ran},
             "hold_predictors": hold_predictors(trial_rows, ran)}
 
@@ -233,6 +274,7 @@ def search_lines(summary: Mapping) -> list[str]:
             f"{_n(s.get('contact_set_changed_share'))} / "
             f"{_n(s.get('jump_share_from_changed_sets'))} | "
             f"{_n(s.get('jump_mean_same_set'))} |")
+    lines += error_lines(summary)
     tips = {name: s["fingertip_touch_share"] for name, s in summary.get("search", {}).items()
             if s["fingertip_touch_share"]}
     if tips:
@@ -251,10 +293,32 @@ def search_lines(summary: Mapping) -> list[str]:
     return lines
 
 
+def error_lines(summary: Mapping) -> list[str]:
+    """report.md's table of whether the search lowers its own error
+    (`error_summary`; nothing if the summary has none)."""
+    errors = summary.get("errors") or {}
+    if not errors:
+        return []
+    lines = ["", "Does the search lower its own error? The active space's error "
+             "(eps = f'f + m'm / L², N²) at each trial's first, best and last complete "
+             "probe in that space (medians over the trials), the median relative "
+             "reduction, and the share of trials whose last error is below their first:",
+             "", "| experiment | space | trials | first | best | last | reduction "
+             "first → best | first → last | fell |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, spaces in errors.items():
+        for space, e in spaces.items():
+            lines.append(
+                f"| {name} | {space} | {e['trials']} | {_n(e['error_first_median'])} | "
+                f"{_n(e['error_best_median'])} | {_n(e['error_last_median'])} | "
+                f"{_n(e['reduction_to_best_median'])} | {_n(e['reduction_to_last_median'])} | "
+                f"{_n(e['fell_share'])} |")
+    return lines
+
+
 def hold_lines(summary: Mapping) -> list[str]:
     """report.md's "Does the grasp hold?"."""
     lines = ["", "## Does the grasp hold?", "",
-             "The final grasp's quality from its contacts (drake_wbgrasp.grasp_quality: "
+             "The final grasp's quality from its contacts (drake_wbgrasp.grasp.grasp_quality: "
              "force closure with Coulomb friction, 8-edge cones, the Ferrari-Canny "
              "epsilon, torques about the object's centroid over its length scale), as sensed "
              "and on the true contacts (the object's surface nearest each sensed "
@@ -274,7 +338,7 @@ def hold_lines(summary: Mapping) -> list[str]:
     if not any(g["hold_test_trials"] for g in grasps.values()):
         return [*lines, "", "The physical hold test did not run (`--hold-test`, or "
                 "`hold_test: {enabled: true}` in the scenario)."]
-    lines += ["", "The physical hold test (drake_wbgrasp.hold_test): the object set free, "
+    lines += ["", "The physical hold test (drake_wbgrasp.trial.hold_test): the object set free, "
               "its weight applied along each of its frame's six axes in turn, then a "
               "ramped load until it slips.", "",
               "| experiment | tested | holds all 6 | directions held (median) | slip force, "

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import filelock
 
-from drake_wbgrasp.errors import InputError, short
 from drake_wbgrasp.experiments import columns
 from drake_wbgrasp.experiments.files import atomic_write_text, is_temporary
+from drake_wbgrasp.scenario.errors import InputError, short
 
 # The files the command writes in the output folder (besides RECORD_DIR);
 # --overwrite removes them and leaves any other file alone.

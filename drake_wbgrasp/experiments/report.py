@@ -10,12 +10,12 @@ from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import outcomes
 from drake_wbgrasp.experiments.analysis import format_number, per_probe_stats, to_float
 from drake_wbgrasp.experiments.files import atomic_write_text
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
-# What each physics check of drake_wbgrasp.trial.TrialRunner measures, for the
+# What each physics check of drake_wbgrasp.trial.runner.TrialRunner measures, for the
 # report (other keys are reported by name alone).
 PHYSICS_DESCRIPTIONS = {
     "max_penetration_m": "deepest robot-object penetration over the trial, m",
@@ -91,6 +91,7 @@ def build_summary(
     wall_s: float | None = None,
     resumed_trials: int = 0,
     physics_limits: Mapping[str, str] | None = None,
+    world: str = "hydroelastic",
 ) -> dict:
     """Gathers every number that report.md shows.
 
@@ -109,6 +110,7 @@ def build_summary(
             began (a resumed run), 0 for a run from the start.
         physics_limits: words on the bound each physics check enforces, by key
             (see physics_summary).
+        world: the world the trials ran in ("hydroelastic", "kinematic").
 
     Returns:
         A dict of plain values (NaN kept; write_summary turns it into null).
@@ -136,6 +138,7 @@ def build_summary(
         "paper": "Platt, Fagg & Grupen, Extending Fingertip Grasping to Whole Body "
                  "Grasping, ICRA 2003, section 5",
         "scenario": dict(scenario),
+        "world": world,
         "experiments_run": [name for name in EXPERIMENTS if name in experiments],
         "trials_total": len(trial_rows),
         "trials_failed": len(failed_trials),
@@ -205,6 +208,7 @@ def _heading_lines(summary: Mapping) -> list[str]:
         f"experiment; proximal-distal switches after probe "
         f"{scenario.get('switch_probe')}",
         f"- seed {scenario.get('seed')}; object: {scenario.get('object')}",
+        f"- world: {_world_words(summary.get('world', 'hydroelastic'))}",
         f"- trials: {summary['trials_total']}, failed: {summary['trials_failed']}",
     ]
     if summary.get("wall_s") is not None:
@@ -214,6 +218,20 @@ def _heading_lines(summary: Mapping) -> list[str]:
         lines.append(f"- wall time {summary['wall_s']:.1f} s ({session}trials' own: "
                      f"{summary['trial_wall_s_total']:.1f} s)")
     return lines
+
+
+#: How the report names each world.
+WORLD_WORDS = {
+    "hydroelastic": "hydroelastic (Drake's physics: the controller acts only through the "
+                    "simulated plant)",
+    "kinematic": "kinematic (the paper's own setting, section 5: the hand-arm a mechanism "
+                 "whose joints are set, by design, by guarded motions; contact within "
+                 "0.2 mm by signed distance; docs/kinematic.md)",
+}
+
+
+def _world_words(world: str) -> str:
+    return WORLD_WORDS.get(world, world)
 
 
 def _claims_lines(summary: Mapping) -> list[str]:

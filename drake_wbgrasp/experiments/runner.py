@@ -33,8 +33,6 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from drake_wbgrasp.errors import InputError, one_line, short
-from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments import analysis, executors, records
 from drake_wbgrasp.experiments.claims import compute_claims, verdict_word
 from drake_wbgrasp.experiments.figures import write_figures
@@ -42,6 +40,8 @@ from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporarie
 from drake_wbgrasp.experiments.outcomes import write_outcome_figure
 from drake_wbgrasp.experiments.report import build_summary, write_report, write_summary
 from drake_wbgrasp.experiments.simulation import TrialRunners, physics_limits
+from drake_wbgrasp.scenario.errors import InputError, one_line, short
+from drake_wbgrasp.scenario.names import ALL, EXPERIMENTS
 
 #: How long `dask=ADDRESS` waits for the scheduler by default, s.
 DASK_CONNECT_TIMEOUT_S = 10.0
@@ -111,7 +111,7 @@ def run(*, scenario, experiments: Sequence[str], out_dir: str | os.PathLike,
     """Runs the experiments' trials and writes every output (see the module).
 
     Args:
-        scenario: a drake_wbgrasp.scenario.Scenario (trials, probes and the
+        scenario: a drake_wbgrasp.scenario.schema.Scenario (trials, probes and the
             switch probe from scenario.experiment), checked here once
             (scenario.validate_scenario) for the experiments selected.
         experiments: experiment names, or "all".
@@ -168,7 +168,7 @@ def prepare(*, scenario, experiments, out_dir, workers, resume, overwrite, dask,
             runner_factory, dask_timeout_s: float = DASK_CONNECT_TIMEOUT_S) -> Plan:
     """Every check, in order; nothing is written. Raises InputError."""
     # Imported here, as in cli.main: importing the package needs no drake.
-    from drake_wbgrasp.scenario import scenario_to_yaml, validate_scenario
+    from drake_wbgrasp.scenario.schema import scenario_to_yaml, validate_scenario
 
     selected = select_experiments(experiments)
     validate_scenario(scenario, experiments=selected)
@@ -344,8 +344,11 @@ def execute(plan: Plan, *, progress: bool, resume_hint: str | None) -> int:
 def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
     """Claims, figures, summary and report from the finished files; the exit
     status."""
-    from drake_wbgrasp.objects import describe, is_convex
+    from drake_wbgrasp.scenario.objects import describe
+    from drake_wbgrasp.scenario.world import Hydroelastic, world_name
+    from drake_wbgrasp.station.object_files import is_convex
 
+    world = world_name(plan.scenario.world)
     headline = describe(plan.scenario.object)
     if not is_convex(plan.scenario.object):
         headline += " (non-convex: run with controller.assume_convex off)"
@@ -362,9 +365,11 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
     # as the nearest probe the run has.
     claims = compute_claims(rows, probes=probes,
                             switch_probe=max(1, min(switch_probe, probes)))
+    # The figures name a world other than the default one.
+    in_world = "" if isinstance(plan.scenario.world, Hydroelastic) else f"; {world} world"
     figures = write_figures(rows, out_dir=out_dir, experiments=plan.experiments,
                             probes=probes, switch_probe=switch_probe, failed=failed,
-                            object_description=describe(plan.scenario.object))
+                            object_description=describe(plan.scenario.object) + in_world)
     grasps = write_outcome_figure(trial_rows, out_dir=out_dir, experiments=plan.experiments)
     figures += [grasps] if grasps else []
     summary = build_summary(
@@ -375,7 +380,8 @@ def _analyse(plan: Plan, writer: records.ResultWriter, start: float) -> int:
                   "object": headline,
                   "metric_regions": list(plan.scenario.metric_regions)},
         figures=figures, wall_s=time.monotonic() - start,
-        resumed_trials=len(plan.finished), physics_limits=physics_limits(plan.scenario))
+        resumed_trials=len(plan.finished), physics_limits=physics_limits(plan.scenario),
+        world=world)
     write_summary(out_dir / "summary.json", summary)
     write_report(out_dir / "report.md", summary=summary, scenario_yaml=plan.scenario_yaml)
     holds = " ".join(f"{claim['id']}={verdict_word(claim['holds'])}" for claim in claims)

@@ -1,7 +1,7 @@
 """The trial runners of a run, and the checks only the simulation can make.
 
 `TrialRunners` is the runner factory a run uses by default: called with the
-scenario as YAML it builds a `drake_wbgrasp.trial.TrialRunner` (with viewer
+scenario as YAML it builds a `drake_wbgrasp.trial.runner.TrialRunner` (with viewer
 options, a `visualization.VisualizedTrialRunner` that draws the trials live
 in Meshcat and/or records one HTML replay per trial); `check` tests a
 scenario against the robot before anything is written. Another factory (a
@@ -16,7 +16,7 @@ import numbers
 from collections.abc import Sequence
 from pathlib import Path
 
-from drake_wbgrasp.errors import InputError, one_line, prefixed_input_error
+from drake_wbgrasp.scenario.errors import InputError, one_line, prefixed_input_error
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,8 +49,9 @@ class TrialRunners:
 
     def __call__(self, scenario_yaml: str):
         """A runner for the scenario (its diagrams are built on first use)."""
-        from drake_wbgrasp.scenario import load_scenario
-        from drake_wbgrasp.trial import TrialRunner
+        from drake_wbgrasp.scenario.schema import load_scenario
+        from drake_wbgrasp.station.robots import robot_spec
+        from drake_wbgrasp.trial.runner import TrialRunner
 
         # The command has checked it, for the experiments it runs.
         scenario = load_scenario(text=scenario_yaml, experiments=())
@@ -58,13 +59,18 @@ class TrialRunners:
             from drake_wbgrasp.visualization import VisualizedTrialRunner
 
             return VisualizedTrialRunner(scenario, record_dir=self.viewer.record_dir)
+        if len(robot_spec(scenario.robot).hands) > 1:
+            from drake_wbgrasp.trial.twoarm_runner import TwoArmTrialRunner
+
+            return TwoArmTrialRunner(scenario)
         return TrialRunner(scenario)
 
     def check(self, scenario, experiments: Sequence[str]):
         """Checks what only the simulation can: the opposition spaces and
         metric regions against the robot's tactile regions, each
-        experiment's schedule, the model and the object (by building each
-        experiment's diagram once) and the starts (`check_starts`).
+        experiment's schedule, the object's files, the world, the model and
+        the object (by building the station, then each experiment's diagram
+        once) and the starts (`check_starts`).
 
         Returns:
             The runner it built, with its diagrams (reused when the trials
@@ -73,11 +79,10 @@ class TrialRunners:
         Raises:
             InputError: naming the field at fault.
         """
-        from pydrake.systems.framework import DiagramBuilder
-
-        from drake_wbgrasp.diagram import experiment_schedule, validate_regions
-        from drake_wbgrasp.scenario import scenario_to_yaml
-        from drake_wbgrasp.scene import add_scene
+        from drake_wbgrasp.scenario.schema import scenario_to_yaml
+        from drake_wbgrasp.station.object_files import check_object_files
+        from drake_wbgrasp.station.worlds import station_factory
+        from drake_wbgrasp.trial.diagram import experiment_schedule, validate_regions
 
         validate_regions(scenario)
         for experiment in experiments:
@@ -85,8 +90,13 @@ class TrialRunners:
                 experiment_schedule(scenario, experiment)
             except ValueError as error:
                 raise prefixed_input_error(error, "opposition_spaces") from None
+        check_object_files(scenario.object)
         try:
-            add_scene(DiagramBuilder(), scenario)
+            factory = station_factory(scenario.world)
+        except ValueError as error:
+            raise prefixed_input_error(error, "world") from None
+        try:
+            factory(scenario)
         except Exception as error:  # Drake's parser raises RuntimeError or ValueError.
             raise _model_error(scenario.model_url, error) from None
         # Built from the YAML, as every worker's runner is: all run the same text.
@@ -123,18 +133,17 @@ def check_starts(runner, experiment: str, trials: int) -> None:
         InputError: naming the object when no start succeeds (it intersects
             the robot, or its top is out of reach, at every sampled start).
     """
-    from drake_wbgrasp.objects import describe
-    from drake_wbgrasp.trial import sample_initial_condition
+    from drake_wbgrasp.scenario.objects import describe
 
     if not hasattr(runner, "start_configuration"):
         return  # a runner that poses no starts (a test's fake)
-    grasp = runner.diagram(experiment)
     first = ""
     for trial in range(trials):
+        initial = runner.initial_condition(trial)  # (a two-armed one moves the object)
+        grasp = runner.diagram(experiment)
         context = grasp.diagram.CreateDefaultContext()
         try:
-            runner.start_configuration(
-                grasp, sample_initial_condition(runner.scenario, trial), context)
+            runner.start_configuration(grasp, initial, context)
             return
         except Exception as error:  # an unreachable or intersecting start
             first = first or one_line(error)
@@ -149,7 +158,7 @@ def physics_limits(scenario) -> dict[str, str]:
     bound = getattr(scenario, "max_penetration", None)
     if isinstance(bound, numbers.Real):
         limits["max_penetration_m"] = f"a trial fails above {bound:g} (max_penetration)"
-    from drake_wbgrasp.logger import JOINT_LIMIT_TOLERANCE
+    from drake_wbgrasp.trial.logger import JOINT_LIMIT_TOLERANCE
 
     limits["min_joint_limit_margin_rad"] = (
         f"a trial fails below -{JOINT_LIMIT_TOLERANCE:g} (past a limit)")

@@ -19,8 +19,6 @@ import shlex
 import sys
 from collections.abc import Sequence
 
-from drake_wbgrasp.errors import InputError
-from drake_wbgrasp.experiment_names import ALL, EXPERIMENTS
 from drake_wbgrasp.experiments.cli import (
     Parser,
     ParserExit,
@@ -29,6 +27,8 @@ from drake_wbgrasp.experiments.cli import (
     workers_option,
 )
 from drake_wbgrasp.experiments.runner import EXIT_BAD_INPUT, check_out_dir, select_experiments
+from drake_wbgrasp.scenario.errors import InputError
+from drake_wbgrasp.scenario.names import ALL, EXPERIMENTS
 from drake_wbgrasp.sweep.grid import parse_axis
 
 #: Where a sweep writes when --out is not given.
@@ -85,8 +85,8 @@ def main(argv: Sequence[str] | None = None, *, runner_factory=None) -> int:
         130 or 143 interrupted by SIGINT or SIGTERM.
     """
     # Imported here, as in the experiments command: --help needs no drake.
+    from drake_wbgrasp.scenario.yaml_layers import name_by_option
     from drake_wbgrasp.sweep.runner import run_sweep
-    from drake_wbgrasp.yaml_layers import name_by_option
 
     argv = list(sys.argv[1:] if argv is None else argv)
     layers = []

@@ -7,8 +7,8 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments.claims import CLAIMS
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 from drake_wbgrasp.sweep.table import CLAIM_IDS, COMPLETE_COLUMNS, MEASURES
 
 VERDICT_COLOURS = {True: "tab:green", False: "tab:red", None: "tab:gray"}

@@ -20,9 +20,9 @@ from collections.abc import Sequence
 
 import yaml
 
-from drake_wbgrasp import tagged_yaml
-from drake_wbgrasp.errors import InputError
-from drake_wbgrasp.yaml_layers import YamlLayer
+from drake_wbgrasp.scenario import tagged_yaml
+from drake_wbgrasp.scenario.errors import InputError
+from drake_wbgrasp.scenario.yaml_layers import YamlLayer
 
 OPTION = "--grid"
 _FIELD_PART = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

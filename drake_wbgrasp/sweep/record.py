@@ -27,9 +27,9 @@ from pathlib import Path
 
 import filelock
 
-from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiments import records
 from drake_wbgrasp.experiments.files import atomic_write_text, is_temporary
+from drake_wbgrasp.scenario.errors import InputError
 
 SWEEP_DIR = ".sweep"
 MANIFEST = "manifest.json"

@@ -32,10 +32,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from drake_wbgrasp.errors import InputError
 from drake_wbgrasp.experiments import records
 from drake_wbgrasp.experiments import runner as experiments_runner
 from drake_wbgrasp.experiments.files import atomic_write_text, remove_temporaries
+from drake_wbgrasp.scenario.errors import InputError
 from drake_wbgrasp.sweep import grid, record, table
 from drake_wbgrasp.sweep.figure import write_figure
 
@@ -128,7 +128,7 @@ def _annotated(error: InputError, point: grid.Point, fields: Sequence[str]) -> I
 
 def _check_values(layers: Sequence, axes: Sequence[grid.Axis]) -> None:
     """Each value alone over the base, so that an error names its field."""
-    from drake_wbgrasp.scenario import scenario_from_layers
+    from drake_wbgrasp.scenario.schema import scenario_from_layers
 
     for axis in axes:
         for value, text in zip(axis.values, axis.texts):
@@ -146,7 +146,7 @@ def _check_values(layers: Sequence, axes: Sequence[grid.Axis]) -> None:
 def _point_scenarios(layers: Sequence, axes: Sequence[grid.Axis],
                      points: Sequence[grid.Point], experiments: Sequence[str]):
     """(base scenario, each point's scenario), every one checked."""
-    from drake_wbgrasp.scenario import scenario_from_layers, validate_scenario
+    from drake_wbgrasp.scenario.schema import scenario_from_layers, validate_scenario
 
     base = scenario_from_layers(layers)
     try:
@@ -171,7 +171,7 @@ def _point_scenarios(layers: Sequence, axes: Sequence[grid.Axis],
 
 
 def _planned_points(out_dir: Path, points, scenarios, experiments, *, overwrite: bool):
-    from drake_wbgrasp.scenario import scenario_to_yaml
+    from drake_wbgrasp.scenario.schema import scenario_to_yaml
 
     planned = []
     for point, scenario in zip(points, scenarios):
@@ -189,7 +189,7 @@ def prepare_sweep(*, scenario_layers, axes, experiments, out_dir, workers, dask,
                   dask_timeout_s: float = experiments_runner.DASK_CONNECT_TIMEOUT_S
                   ) -> SweepPlan:
     """Every check, in order; nothing is written. Raises InputError."""
-    from drake_wbgrasp.scenario import scenario_to_yaml
+    from drake_wbgrasp.scenario.schema import scenario_to_yaml
 
     selected = experiments_runner.select_experiments(experiments)
     out_dir = experiments_runner.check_out_dir(out_dir)

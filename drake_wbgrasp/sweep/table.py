@@ -16,10 +16,10 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
-from drake_wbgrasp.experiment_names import EXPERIMENTS
 from drake_wbgrasp.experiments import claims, columns
 from drake_wbgrasp.experiments.files import atomic_write_text
 from drake_wbgrasp.experiments.report import write_summary
+from drake_wbgrasp.scenario.names import EXPERIMENTS
 
 
 def _field(name: str) -> Callable[[Mapping], float]:

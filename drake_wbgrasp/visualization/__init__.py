@@ -9,7 +9,7 @@ force and net moment of the paper's "all contacts" as arrows. With
 HTML, a self-contained file that replays in a browser with no server.
 
 The visualizer is kept out of the physics: `build_visualized_diagram` nests
-the unchanged grasp diagram of `drake_wbgrasp.diagram` in an outer diagram
+the unchanged grasp diagram of `drake_wbgrasp.trial.diagram` in an outer diagram
 and connects the `ContactVisualizer` to the grasp diagram's exported tactile
 ports; it only reads them, in publish events, and has no state or outputs.
 

@@ -12,8 +12,8 @@ from pydrake.geometry import Cylinder, Meshcat, MeshcatCone, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
-from drake_wbgrasp import grasp_math
-from drake_wbgrasp.probe import ProbeSnapshot
+from drake_wbgrasp.controller.probe import ProbeSnapshot
+from drake_wbgrasp.grasp import grasp_math
 
 #: The Meshcat folder (under /drake/) of the live contact drawing.
 CONTACTS_PREFIX = "contacts"

@@ -12,13 +12,14 @@ import math
 import numpy as np
 from pydrake.math import RigidTransform
 
-from drake_wbgrasp import object_geometry as geometry
-from drake_wbgrasp.diagram import GraspDiagram
-from drake_wbgrasp.outcome import true_contacts
-from drake_wbgrasp.probe import ProbeSnapshot
-from drake_wbgrasp.scenario import Scenario
-from drake_wbgrasp.scene import PALM_BODY, PALM_PADS
-from drake_wbgrasp.trial import TrialRunner, sample_initial_condition
+from drake_wbgrasp.controller.probe import ProbeSnapshot
+from drake_wbgrasp.scenario.schema import Scenario
+from drake_wbgrasp.station import object_geometry as geometry
+from drake_wbgrasp.station.scene import PALM_BODY, PALM_PADS
+from drake_wbgrasp.trial.diagram import GraspDiagram
+from drake_wbgrasp.trial.outcome import true_contacts
+from drake_wbgrasp.trial.runner import TrialRunner
+from drake_wbgrasp.trial.starts import sample_initial_condition
 from drake_wbgrasp.visualization.drawing import MIN_NORMAL
 
 
@@ -49,11 +50,9 @@ def show_start(runner: TrialRunner, experiment: str, trial: int):
     """
     grasp = runner.diagram(experiment)
     context = grasp.diagram.CreateDefaultContext()
-    qa = runner.initial_configuration(
+    qa, _ = runner.start_configuration(
         grasp, sample_initial_condition(runner.scenario, trial), context)
-    plant_context = grasp.scene.plant.GetMyMutableContextFromRoot(context)
-    grasp.scene.plant.SetPositions(plant_context, grasp.scene.robot,
-                                   grasp.kinematics.full_positions(qa))
+    grasp.station.set_robot_positions(context, grasp.kinematics.full_positions(qa))
     grasp.diagram.ForcedPublish(context)
     return grasp, context
 
@@ -203,7 +202,10 @@ def fingers_across_axis_deg(grasp: GraspDiagram, context, scenario: Scenario) ->
     the object's axis, degrees: 0 when the fingers wrap around the
     object, 90 when they lie along it (true geometry, to judge a grasp)."""
     plant = grasp.scene.plant
-    plant_context = plant.GetMyContextFromRoot(context)
+    # The robot's positions as the station gives them (any world), in a
+    # scratch context of its plant.
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, grasp.scene.robot, grasp.station.robot_positions(context))
     # Each pose is held in a variable: a column of a temporary's rotation
     # would outlive the memory it views.
     X_WP = plant.GetFrameByName(PALM_BODY).CalcPoseInWorld(plant_context)

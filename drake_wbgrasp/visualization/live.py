@@ -1,7 +1,7 @@
 """A trial drawn live in Meshcat, and recorded as a self-contained HTML replay.
 
 The visualizer is kept out of the physics: `build_visualized_diagram` nests
-the unchanged grasp diagram of `drake_wbgrasp.diagram` in an outer diagram
+the unchanged grasp diagram of `drake_wbgrasp.trial.diagram` in an outer diagram
 and connects the `ContactVisualizer` to the grasp diagram's exported tactile
 ports; it only reads them, in publish events, and has no state or outputs.
 """
@@ -17,11 +17,12 @@ import numpy as np
 from pydrake.geometry import Meshcat, Rgba
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_wbgrasp import objects
-from drake_wbgrasp.diagram import GraspDiagram, build_grasp_diagram
-from drake_wbgrasp.object_geometry import object_geometry
-from drake_wbgrasp.scenario import Scenario
-from drake_wbgrasp.trial import TrialResult, TrialRunner
+from drake_wbgrasp.scenario import objects
+from drake_wbgrasp.scenario.schema import Scenario
+from drake_wbgrasp.station.object_geometry import object_geometry
+from drake_wbgrasp.trial.diagram import GraspDiagram, build_grasp_diagram
+from drake_wbgrasp.trial.result import TrialResult
+from drake_wbgrasp.trial.runner import TrialRunner
 from drake_wbgrasp.visualization.drawing import ContactStyle, ContactVisualizer
 from drake_wbgrasp.visualization.inspection import cross_section_basis
 
@@ -88,7 +89,7 @@ def build_visualized_diagram(scenario: Scenario, experiment: str, meshcat: Meshc
 
     Args:
         scenario: the run's scenario.
-        experiment: one of drake_wbgrasp.diagram.EXPERIMENTS.
+        experiment: one of drake_wbgrasp.trial.diagram.EXPERIMENTS.
         meshcat: where to draw.
         period: the contact drawing's publish period, s; default
             CONTACT_PUBLISH_PERIOD.
@@ -199,7 +200,7 @@ def run_trial_with_meshcat(scenario: Scenario, experiment: str, trial: int, *,
 
     Args:
         scenario: the run's scenario (probes from scenario.experiment).
-        experiment: one of drake_wbgrasp.diagram.EXPERIMENTS.
+        experiment: one of drake_wbgrasp.trial.diagram.EXPERIMENTS.
         trial: the trial index (its random start depends on it alone).
         meshcat: where to draw; a new pydrake.geometry.StartMeshcat() if None.
         record_html: if given, the whole trial is recorded and written there

@@ -7,10 +7,10 @@ import dataclasses
 
 import numpy as np
 
-from drake_wbgrasp import grasp_math
-from drake_wbgrasp.opposition import OppositionSpace
-from drake_wbgrasp.probe import ProbeSnapshot
-from drake_wbgrasp.scenario import ControllerConfig
+from drake_wbgrasp.controller.probe import ProbeSnapshot
+from drake_wbgrasp.grasp import grasp_math
+from drake_wbgrasp.grasp.opposition import OppositionSpace
+from drake_wbgrasp.scenario.schema import ControllerConfig
 
 
 @dataclasses.dataclass(frozen=True)
