@@ -18,7 +18,11 @@ from drake_wbgrasp.scenario.errors import InputError
 from drake_wbgrasp.scenario.schema import load_scenario, scenario_from_layers
 from drake_wbgrasp.scenario.world import Hydroelastic, Kinematic
 from drake_wbgrasp.station.interface import STATION_INPUTS, STATION_OUTPUTS
-from drake_wbgrasp.station.object_geometry import object_pose
+from drake_wbgrasp.station.object_geometry import (
+    box_in_cylinder_depth,
+    box_to_segment_distance,
+    object_pose,
+)
 from drake_wbgrasp.station.scene import TACTILE_REGIONS
 from drake_wbgrasp.trial.runner import TrialRunner
 
@@ -45,16 +49,28 @@ def _state(runner, experiment="palmar"):
     return grasp, grasp.controller.state(grasp.controller.GetMyContextFromRoot(context))
 
 
-def _distances(grasp, qa) -> np.ndarray:
-    """Every tactile region's signed distance to the object at qa, m, asked
-    of the station's scene graph directly (not through the oracle)."""
+def _distances(grasp, qa, radius: float, length: float) -> np.ndarray:
+    """Every tactile region's signed distance to the cylinder at qa, m, by
+    the exact geometry and an algorithm of its own (the box's distance to
+    the axis segment less the radius: a golden-section search; inside, the
+    box's exact depth), from the poses of the station's scene graph (not
+    through the oracle)."""
     station = grasp.station
     context = station.diagram.CreateDefaultContext()
     station.set_positions_in(context, grasp.kinematics.full_positions(qa))
     query = station.diagram.GetOutputPort("query_object").Eval(context)
     scene = station.scene
-    return np.array([query.ComputeSignedDistancePairClosestPoints(
-        scene.region_geometry[name], scene.object_geometry).distance for name in TACTILE_REGIONS])
+    X_WC = query.GetPoseInWorld(scene.object_geometry)
+    ends = [X_WC.multiply([0.0, 0.0, z]) for z in (-0.5 * length, 0.5 * length)]
+    distances = []
+    for name in TACTILE_REGIONS:
+        geometry = scene.region_geometry[name]
+        half = 0.5 * np.asarray(query.inspector().GetShape(geometry).size())
+        X_WB = query.GetPoseInWorld(geometry)
+        a, b = (X_WB.inverse().multiply(end) for end in ends)
+        depth = box_in_cylinder_depth(X_WB, half, X_WC, radius, length)
+        distances.append(-depth if depth > 0.0 else box_to_segment_distance(a, b, half) - radius)
+    return np.array(distances)
 
 
 def test_world_loads_by_tag_and_keeps_it_untagged():
@@ -105,11 +121,12 @@ def test_station_exports_the_seam_ports(dut):
 @pytest.mark.slow
 def test_closing_stops_in_the_contact_band_and_never_inside(dut):
     """After a probe's closing every touching region lies within the contact
-    distance of the object and no region is inside it (the scene graph's
-    own signed distances); every configuration a motion ended in was clear."""
+    distance of the object and no region is inside it (by the exact
+    geometry, computed apart from the world's own reading); every
+    configuration a motion ended in was clear."""
     grasp, state = _state(dut)
-    config = dut.scenario.world
-    d = _distances(grasp, state.qa)
+    config, cylinder = dut.scenario.world, dut.scenario.object
+    d = _distances(grasp, state.qa, cylinder.radius, cylinder.length)
     touching = np.array([name in state.last_probe.regions for name in TACTILE_REGIONS])
     assert touching.sum() >= 3
     assert np.all(d >= 0.0), d

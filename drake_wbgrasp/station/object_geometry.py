@@ -32,7 +32,6 @@ in the object frame O unless said:
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -41,6 +40,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from drake_wbgrasp.scenario import objects
 from drake_wbgrasp.station import object_files
+from drake_wbgrasp.station.box_cylinder import nearest_to_axis
 
 #: The signs of a box's 8 vertices about its centre (x slowest, z fastest).
 BOX_VERTEX_SIGNS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
@@ -115,15 +115,6 @@ def object_pose(config) -> RigidTransform:
     return RigidTransform(RollPitchYaw(np.radians(config.rpy_deg)), config.position)
 
 
-@functools.lru_cache(maxsize=16)
-def _pairs(n: int) -> np.ndarray:
-    """(P, 2) every pair (i < j) among n points; one pair (0, 0) for one
-    point. Kept per n (read-only): the penetration watch asks every tick."""
-    pairs = np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
-    pairs.flags.writeable = False
-    return pairs
-
-
 def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
                           length: float = math.inf) -> float:
     """How deep (m) a box reaches into a cylinder of the given length (along
@@ -132,13 +123,10 @@ def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
 
     The part of the box between the two end-cap planes is a convex
     polyhedron whose vertices are the box's vertices between them and the
-    crossings of its 12 edges with them. It projects along the axis onto a
-    convex polygon, the hull of its projected vertices; every segment
-    between two of them lies in that hull and its boundary is made of such
-    segments, so the least distance from the axis to the polygon is the
-    least over those segments (the axis passing through the box is not a
-    case here: it would mean a depth of a whole radius), and the radius less
-    it is how deep the box reaches below the curved side. A point's depth in
+    crossings of its 12 edges with them; its least distance from the axis
+    (`box_cylinder.nearest_to_axis`; the axis passing through the box is not
+    a case here: it would mean a depth of a whole radius) less the radius is
+    how deep the box reaches below the curved side. A point's depth in
     the cylinder is the lesser of its depths below the side and below the
     nearer cap, so the result, the lesser of the deepest below the side and
     the deepest below a cap, is exact where one point is deepest in both
@@ -168,14 +156,7 @@ def box_in_cylinder_depth(X_WB, half_extents: np.ndarray, X_WC, radius: float,
         if len(vertices) == 0:
             return 0.0
         along = vertices @ axis
-    radial = vertices - np.outer(along, axis)  # perpendicular to the axis
-    pairs = _pairs(len(vertices))
-    a, b = radial[pairs[:, 0]], radial[pairs[:, 1]]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    t = np.clip(-np.einsum("ij,ij->i", a, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
-    nearest = a + t[:, None] * ab
-    distance = float(np.sqrt(np.einsum("ij,ij->i", nearest, nearest).min()))
+    distance, _ = nearest_to_axis(vertices, axis)
     below_side = radius - distance
     if not math.isfinite(half):
         return max(0.0, below_side)

@@ -1,0 +1,158 @@
+"""Exact geometry of a box against a cylinder's side: how near a box comes
+to the axis, and from it the box's signed distance to the cylinder, its
+nearest point on the surface and the inward normal there.
+
+A convex polyhedron projects along the axis onto a convex polygon, the hull
+of its projected vertices. Every segment between two of them lies in that
+hull and its boundary is made of such segments, so the least distance from
+the axis to the polygon, when the axis passes outside it, is the least over
+those segments. A box whose every point lies between the end-cap planes has
+its nearest point to the cylinder where it comes nearest the axis, and that
+point's distance to the cylinder is its distance from the axis less the
+radius: exact, with no iteration and no tolerance.
+
+[ours] The kinematic world reads this where Drake's box-cylinder signed
+distance decides touch (`touch.TouchReader`): that query (FCL's GJK) was
+found 0.13-0.14 mm off, reporting a fingertip clear that was inside the
+cylinder by the exact geometry and by Drake's own penetration query
+(docs/kinematic.md, "Inside the object").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Pairs (i < j) of a set of n points, kept per n (read only).
+_PAIRS: dict[int, np.ndarray] = {}
+
+
+def point_pairs(n: int) -> np.ndarray:
+    """(P, 2) every pair (i < j) among n points; one pair (0, 0) for one
+    point. Kept per n (read only): the watches ask every tick."""
+    pairs = _PAIRS.get(n)
+    if pairs is None:
+        pairs = np.array(np.triu_indices(n, 1)).T if n > 1 else np.zeros((1, 2), dtype=int)
+        pairs.flags.writeable = False
+        _PAIRS[n] = pairs
+    return pairs
+
+
+def nearest_to_axis(points: np.ndarray, axis: np.ndarray) -> tuple[float, np.ndarray]:
+    """Of the convex hull of `points` ((n, 3), relative to a point on the
+    axis), the least distance to the axis (a unit vector) and a point of the
+    hull at that distance, when the axis passes outside the hull's
+    projection (inside it, the distance is not the hull's: the callers rule
+    that case out). Ties (a face parallel to the axis) go to the first pair
+    of points in order."""
+    along = points @ axis
+    radial = points - np.outer(along, axis)  # perpendicular to the axis
+    pairs = point_pairs(len(points))
+    a, b = radial[pairs[:, 0]], radial[pairs[:, 1]]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(-np.einsum("ij,ij->i", a, ab) / np.maximum(length2, 1e-300), 0.0, 1.0)
+    nearest = a + t[:, None] * ab
+    distance2 = np.einsum("ij,ij->i", nearest, nearest)
+    k = int(np.argmin(distance2))
+    i, j = pairs[k]
+    return float(np.sqrt(distance2[k])), points[i] + t[k] * (points[j] - points[i])
+
+
+def box_cylinder_side(vertices_W: np.ndarray, X_WC, radius: float, length: float):
+    """The exact signed distance (m) of a box (its 8 vertices, world) to a
+    cylinder (pose X_WC, axis its z, centred), the box's nearest point's
+    projection on the side and the side's inward normal there (world), when
+    the whole box lies between the end-cap planes and the axis misses it
+    (then a cap is never nearer than the side). None otherwise: a cap may be
+    nearest, or the box is more than half a radius deep."""
+    origin = X_WC.translation()
+    axis = X_WC.rotation().col(2)
+    relative = vertices_W - origin
+    if np.abs(relative @ axis).max() > 0.5 * length:
+        return None
+    distance, point = nearest_to_axis(relative, axis)
+    if distance < 0.5 * radius:
+        return None
+    along = float(point @ axis)
+    outward = (point - along * axis) / distance
+    return distance - radius, origin + along * axis + radius * outward, -outward
+
+
+#: Below this squared length (m²) a box axis's projection across the
+#: cylinder's axis is taken as none: that axis is parallel to the cylinder's.
+_POINT = 1e-24
+#: Two projected box axes whose sine of the angle between them is below this
+#: are taken as parallel: their edges of the projected polygon merge.
+_PARALLEL = 1e-12
+
+
+def box_side_distance(R_CB, p_CB, half, radius: float, length: float):
+    """`box_cylinder_side` for one box given by its pose in the cylinder's
+    frame C (R_CB as 3 rows, p_CB; plain floats, not arrays: this is read
+    for every box near the object at every check) and its half extents: the
+    signed distance (m), and the contact's point on the side and inward
+    normal, both in C. None where `box_cylinder_side` gives none.
+
+    Seen along the axis, the box is a zonotope: its centre plus the sum of
+    s_k g_k, s_k in [-1, 1], g_k its k-th half axis projected across the
+    axis. Its boundary is made of edges parallel to the g_k, on either side
+    of the centre. The edge along g_k on the side of normal n lies at the
+    sum over the other axes of sign(n . g_j) g_j (axes parallel to g_k
+    lengthen it; an axis parallel to the cylinder's is no generator, and its
+    s_k = 0 puts the contact in the middle of the box's extent along the
+    axis). The axis's nearest point on the boundary is on an edge whose
+    support line the axis lies beyond (or on), and of g_k's two edges only
+    the one on the axis's side can be that edge: three edges are read. The
+    axis lies outside the zonotope when it is beyond one of them.
+    """
+    (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = (
+        (*R_CB[0][:3], p_CB[0]), (*R_CB[1][:3], p_CB[1]), (*R_CB[2][:3], p_CB[2]))
+    h0, h1, h2 = half
+    if abs(pz) + abs(c0) * h0 + abs(c1) * h1 + abs(c2) * h2 > 0.5 * length:
+        return None
+    gx, gy = (a0 * h0, a1 * h1, a2 * h2), (b0 * h0, b1 * h1, b2 * h2)
+    gz = (c0 * h0, c1 * h1, c2 * h2)
+    live = [k for k in (0, 1, 2) if gx[k] * gx[k] + gy[k] * gy[k] > _POINT]
+    qx, qy = -px, -py  # the axis, from the box's centre
+    outside, best, best_s = False, math.inf, None
+    for k in live:
+        ax, ay = gx[k], gy[k]
+        reach = ax * qy - ay * qx  # n . q for n = (-ay, ax), g_k turned a quarter
+        side = 1.0 if reach >= 0.0 else -1.0
+        s = [0.0, 0.0, 0.0]  # the edge's centre: the other axes' signs
+        along, support, Gx, Gy = [(k, 1.0)], 0.0, ax, ay
+        for j in live:
+            if j == k:
+                continue
+            c = ax * gy[j] - ay * gx[j]  # n . g_j
+            if abs(c) <= _PARALLEL * math.hypot(ax, ay) * math.hypot(gx[j], gy[j]):
+                sign = 1.0 if ax * gx[j] + ay * gy[j] >= 0.0 else -1.0
+                along.append((j, sign))
+                Gx, Gy = Gx + sign * gx[j], Gy + sign * gy[j]
+            else:
+                s[j] = side if c > 0.0 else -side
+                support += abs(c)
+        if side * reach > support:
+            outside = True
+        ex = s[0] * gx[0] + s[1] * gx[1] + s[2] * gx[2]
+        ey = s[0] * gy[0] + s[1] * gy[1] + s[2] * gy[2]
+        t = ((qx - ex) * Gx + (qy - ey) * Gy) / (Gx * Gx + Gy * Gy)
+        t = -1.0 if t < -1.0 else (1.0 if t > 1.0 else t)
+        dx, dy = ex + t * Gx - qx, ey + t * Gy - qy
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            for j, sign in along:
+                s[j] = t * sign
+            best, best_s = d2, s
+    if not outside or best_s is None:
+        return None
+    distance, s = math.sqrt(best), best_s
+    if distance < 0.5 * radius:
+        return None
+    x = px + s[0] * gx[0] + s[1] * gx[1] + s[2] * gx[2]
+    y = py + s[0] * gy[0] + s[1] * gy[1] + s[2] * gy[2]
+    z = pz + s[0] * gz[0] + s[1] * gz[1] + s[2] * gz[2]
+    ux, uy = x / distance, y / distance
+    return distance - radius, (radius * ux, radius * uy, z), (-ux, -uy, 0.0)
