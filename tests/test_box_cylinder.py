@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from drake_wbgrasp.station.box_cylinder import box_cylinder_side, box_side_distance
+from drake_wbgrasp.station.box_cylinder import box_cylinder_distance, box_cylinder_side
 from drake_wbgrasp.station.object_geometry import (
     _distance_to_box,
     box_in_cylinder_depth,
@@ -37,14 +37,15 @@ def _poses(count: int, seed: int):
 
 def _side(half, X_CB):
     pose = X_CB.GetAsMatrix34().tolist()
-    return box_side_distance(pose, [row[3] for row in pose], tuple(half), RADIUS, LENGTH)
+    return box_cylinder_distance(pose, [row[3] for row in pose], tuple(half), RADIUS, LENGTH)
 
 
 def test_side_distance_is_the_exact_distance_and_depth():
     """Outside, the signed distance equals the box's distance to the axis
     segment less the radius (a golden-section search), and the contact on
     the side lies that far from the box with the side's inward normal; inside,
-    it is minus the vertex hull's depth. Both of the module's forms agree."""
+    it is minus the vertex hull's depth. It agrees with the vertex hull's
+    form (`box_cylinder_side`)."""
     read = inside = 0
     for half, X_CB in _poses(1500, seed=3):
         side = _side(half, X_CB)
@@ -84,10 +85,47 @@ def test_a_face_along_the_axis_touches_in_its_middle():
     np.testing.assert_allclose(normal, [-1.0, 0.0, 0.0], atol=1e-15)
 
 
-def test_near_a_cap_or_deep_it_gives_way():
-    """A box reaching past a cap plane, or with the axis through it, is not
-    read from the side (the reader keeps the scene graph's distance and the
-    exact depth)."""
-    half = (0.005, 0.005, 0.005)
-    assert _side(half, RigidTransform([RADIUS + 0.001, 0.0, LENGTH / 2 - 0.002])) is None
-    assert _side(half, RigidTransform([0.001, 0.0, 0.0])) is None
+def _cylinder_samples(spacing: float = 0.0005) -> np.ndarray:
+    """Points on the finite cylinder's surface near its +z cap: the side's
+    last 2 cm and the cap's disk, `spacing` apart."""
+    angles = np.arange(0.0, 2.0 * np.pi, spacing / RADIUS)
+    zs = np.arange(LENGTH / 2 - 0.02, LENGTH / 2 + 1e-12, spacing)
+    side = np.array([[RADIUS * np.cos(a), RADIUS * np.sin(a), z] for a in angles for z in zs])
+    rings = [[r * np.cos(a), r * np.sin(a), LENGTH / 2] for r in np.arange(0.0, RADIUS, spacing)
+             for a in np.arange(0.0, 2.0 * np.pi, spacing / max(r, spacing))]
+    return np.vstack([side, np.array(rings)])
+
+
+def test_past_a_cap_plane_it_is_a_lower_bound():
+    """A box reaching past the +z cap plane: the distance is never more
+    than the true one (sampled on the cylinder's surface, to the sampling's
+    half spacing), and positive; it has no side contact."""
+    samples = _cylinder_samples()
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(60):
+        half = rng.uniform(0.003, 0.01, 3)
+        R = RotationMatrix(RollPitchYaw(*rng.uniform(-3.0, 3.0, 3)))
+        u = rng.normal(size=2)
+        u /= np.linalg.norm(u)
+        p = np.array([*(u * rng.uniform(0.0, RADIUS + 0.02)), LENGTH / 2 + rng.uniform(0.0, 0.02)])
+        X_CB = RigidTransform(R, p)
+        side = _side(half, X_CB)
+        if side is None:
+            continue
+        X_BC = X_CB.inverse()
+        in_box = X_BC.multiply(samples.T).T
+        true = np.linalg.norm(in_box - np.clip(in_box, -half, half), axis=1).min()
+        if true <= 0.0:
+            continue
+        checked += 1
+        bound, point, normal = side
+        assert point is None and normal is None
+        assert 0.0 < bound <= true + 0.0005
+    assert checked > 20
+
+
+def test_with_the_axis_through_the_box_it_gives_way():
+    """A box the axis passes through is not read this way (the reader keeps
+    the scene graph's distance and the exact depth)."""
+    assert _side((0.005, 0.005, 0.005), RigidTransform([0.001, 0.0, 0.0])) is None

@@ -26,14 +26,14 @@ seed1 "$OUT/graspit" --scenario-text "$GRASPIT"
 run --out "$SCRATCH/step0" --scenario-text "controller: {step_size: 0.0}"
 mkdir -p "$OUT/step0"
 cp "$SCRATCH/step0"/{report.md,scenario.yaml,summary.json} "$OUT/step0/"
-# The published runs keep their report and figures; probes.csv is not kept.
-rm -f "$OUT/probes.csv" "$OUT/graspit/probes.csv"
 "$PY" -m drake_wbgrasp.landscape --workers 2 --out "$OUT/landscape" \
-  --results "$OUT" "$SCRATCH/seed1_$(basename "$OUT")"
+  --results "$OUT" --results "$SCRATCH/seed1_$(basename "$OUT")"
 "$PY" -m drake_wbgrasp.landscape --workers 2 --out "$OUT/landscape_graspit" \
-  --scenario-text "$GRASPIT" --results "$OUT/graspit" "$SCRATCH/seed1_graspit"
+  --scenario-text "$GRASPIT" --results "$OUT/graspit" --results "$SCRATCH/seed1_graspit"
 "$PY" -m drake_wbgrasp.landscape --workers 2 --out "$OUT/landscape_together" \
   --scenario-text "world: {closing: together}"
+# The published runs keep their report and figures; probes.csv is not kept.
+rm -rf "$OUT/probes.csv" "$OUT/graspit/probes.csv" "$OUT/.trials" "$OUT/graspit/.trials"
 sweep() {
   "$PY" -m drake_wbgrasp.sweep --world kinematic --workers 2 --overwrite \
     --out "$SCRATCH/$1" --grid "$2"

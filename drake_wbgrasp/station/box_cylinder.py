@@ -11,11 +11,12 @@ its nearest point to the cylinder where it comes nearest the axis, and that
 point's distance to the cylinder is its distance from the axis less the
 radius: exact, with no iteration and no tolerance.
 
-[ours] The kinematic world reads this where Drake's box-cylinder signed
-distance decides touch (`touch.TouchReader`): that query (FCL's GJK) was
-found 0.13-0.14 mm off, reporting a fingertip clear that was inside the
-cylinder by the exact geometry and by Drake's own penetration query
-(docs/kinematic.md, "Inside the object").
+[ours] The kinematic world reads this for every robot box against a
+cylinder (`touch.TouchReader`) instead of Drake's box-cylinder signed
+distance (FCL's GJK), which was found 0.13-0.14 mm off near contact and, once,
+13.5 mm off 2.9 mm from it (16.4 mm reported): a guard that trusted it let
+the palm's finger-base pad 1.9 mm into the cylinder (docs/kinematic.md,
+"Inside the object").
 """
 
 from __future__ import annotations
@@ -88,12 +89,14 @@ _POINT = 1e-24
 _PARALLEL = 1e-12
 
 
-def box_side_distance(R_CB, p_CB, half, radius: float, length: float):
-    """`box_cylinder_side` for one box given by its pose in the cylinder's
-    frame C (R_CB as 3 rows, p_CB; plain floats, not arrays: this is read
-    for every box near the object at every check) and its half extents: the
-    signed distance (m), and the contact's point on the side and inward
-    normal, both in C. None where `box_cylinder_side` gives none.
+def box_side_distance(R_CB, p_CB, half, radius: float):
+    """The exact signed distance (m) of a box to the *infinite* cylinder of
+    this radius about C's z axis, given the box's pose in C (R_CB as 3
+    rows, p_CB; plain floats, not arrays: this is read for every box near
+    the object at every check) and its half extents; with the box's nearest
+    point projected on the side and the side's inward normal there (both in
+    C). None where the axis passes through the box or within half a
+    radius of it (`box_cylinder_side`'s case).
 
     Seen along the axis, the box is a zonotope: its centre plus the sum of
     s_k g_k, s_k in [-1, 1], g_k its k-th half axis projected across the
@@ -110,8 +113,6 @@ def box_side_distance(R_CB, p_CB, half, radius: float, length: float):
     (a0, a1, a2, px), (b0, b1, b2, py), (c0, c1, c2, pz) = (
         (*R_CB[0][:3], p_CB[0]), (*R_CB[1][:3], p_CB[1]), (*R_CB[2][:3], p_CB[2]))
     h0, h1, h2 = half
-    if abs(pz) + abs(c0) * h0 + abs(c1) * h1 + abs(c2) * h2 > 0.5 * length:
-        return None
     gx, gy = (a0 * h0, a1 * h1, a2 * h2), (b0 * h0, b1 * h1, b2 * h2)
     gz = (c0 * h0, c1 * h1, c2 * h2)
     live = [k for k in (0, 1, 2) if gx[k] * gx[k] + gy[k] * gy[k] > _POINT]
@@ -156,3 +157,34 @@ def box_side_distance(R_CB, p_CB, half, radius: float, length: float):
     z = pz + s[0] * gz[0] + s[1] * gz[1] + s[2] * gz[2]
     ux, uy = x / distance, y / distance
     return distance - radius, (radius * ux, radius * uy, z), (-ux, -uy, 0.0)
+
+
+def box_cylinder_distance(R_CB, p_CB, half, radius: float, length: float):
+    """A box's signed distance (m) to the finite cylinder (C's z its axis,
+    centred), and the contact on the side (point and inward normal, in C)
+    where the side is nearest, from `box_side_distance`:
+
+    - the box between the end-cap planes: exact, with the contact;
+    - the box reaching past a cap plane: a lower bound, the larger of its
+      distances to the infinite cylinder and to the slab between the cap
+      planes (the finite cylinder lies in both; the bound is exact where the
+      side or a cap face is nearest, and under the truth near the rim), with
+      no contact, when that bound is positive.
+
+    None otherwise: the axis through the box or within half a radius of it,
+    or the box around the rim with neither bound positive (the caller reads
+    it another way).
+    """
+    h0, h1, h2 = half
+    c0, c1, c2 = R_CB[2][:3]
+    reach_z = abs(c0) * h0 + abs(c1) * h1 + abs(c2) * h2
+    half_length = 0.5 * length
+    beyond = abs(p_CB[2]) - reach_z - half_length  # to the slab between the caps
+    side = box_side_distance(R_CB, p_CB, half, radius)
+    if side is None:
+        return (beyond, None, None) if beyond > 0.0 else None
+    distance, point, normal = side
+    if abs(p_CB[2]) + reach_z <= half_length:
+        return distance, point, normal
+    bound = max(distance, beyond)
+    return (bound, None, None) if bound > 0.0 else None

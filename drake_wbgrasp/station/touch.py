@@ -4,10 +4,11 @@ regions of one scene feel in a `QueryObject`.
 [paper section 5] "position and surface normal information is available at
 each contact point". A region touches when its signed distance to the
 object is in [QUERY_MARGIN, contact_distance] (nearer is inside). The
-distance is Drake's signed-distance query's, except for a robot box near a
-cylinder's side: there it is the exact geometry's (`box_cylinder`; the
-query was found 0.14 mm off), and the contact is the box's nearest point
-projected on the side, with the side's inward normal. Elsewhere the contact
+distance is Drake's signed-distance query's, except for a robot box against
+a cylinder: there it is the exact geometry's (`box_cylinder`; the query was
+found 0.14 mm off near contact, and once 13.5 mm off), and the contact the
+box's nearest point projected on the side, with the side's inward normal.
+Elsewhere the contact
 is the query's witness on the object, projected on the exact surface, and
 the surface's inward normal there (`object_geometry`: the query's
 closest-point direction is up to 0.4 degrees off on a box-cylinder pair,
@@ -21,7 +22,7 @@ import dataclasses
 
 import numpy as np
 
-from drake_wbgrasp.station.box_cylinder import box_side_distance
+from drake_wbgrasp.station.box_cylinder import box_cylinder_distance
 from drake_wbgrasp.station.object_geometry import (
     CylinderGeometry,
     box_in_cylinder_depth,
@@ -36,14 +37,6 @@ from drake_wbgrasp.station.object_geometry import (
 #: 0 was the edge. Every configuration a motion ends in is then clear by the
 #: exact geometry too.
 QUERY_MARGIN = 1e-5
-#: [ours] A robot box the query puts within this of a cylinder is read
-#: again from the exact geometry (`box_cylinder`), m: every decision of the
-#: guards (touch, inside, a step taken back to contact_tolerance, a press)
-#: is made within the contact distance (0.2 mm), and the query's largest
-#: error found is 0.14 mm (docs/kinematic.md, "Inside the object"), so a box
-#: the query puts beyond 1 mm is beyond the contact distance by the exact
-#: geometry too, with a margin of nearly five times that error.
-EXACT_BAND = 1e-3
 
 
 class Touch:
@@ -117,7 +110,7 @@ class TouchReader:
         self._geometry = object_geometry(object_config)
         self._X_WO = object_pose(object_config)
         self._R_WO = self._X_WO.rotation().matrix()
-        # A cylinder's side is read exactly near a box (`_read_exactly`).
+        # A robot box against a cylinder is read from the exact geometry.
         self._cylinder = object_config if isinstance(self._geometry, CylinderGeometry) else None
         self._X_OW = self._X_WO.inverse()
         self._halves: dict[int, tuple | None] = {}  # geometry -> a box's half extents
@@ -138,40 +131,35 @@ class TouchReader:
         geometries, target = self.geometries, self._object
         signed_distance = query.ComputeSignedDistancePairClosestPoints
         for i in indices:
+            if self._cylinder is not None and self._box_half(query, i) is not None:
+                distances[i], pairs[i] = self._box_reading(query, i)
+                continue
             pair = signed_distance(geometries[i], target)
             distances[i] = pair.distance
             pairs[i] = pair
-        if self._cylinder is not None:
-            self._read_exactly(query, distances, pairs, indices)
         return Reading(distances=distances, pairs=pairs)
 
-    def _read_exactly(self, query, distances, pairs, indices) -> None:
-        """The robot boxes the query puts within EXACT_BAND of the cylinder,
-        read again from the exact geometry: their signed distance, and as
-        their pair the contact (the nearest point on the side and the
-        side's inward normal, world). Where a cap may be nearest, the
-        query's distance stands unless the box reaches into the cylinder by
-        the exact depth (`box_in_cylinder_depth`, which never under-states
-        it): then it is inside."""
-        cylinder = self._cylinder
-        for i in indices:
-            if distances[i] > EXACT_BAND:
-                continue
-            half = self._box_half(query, i)
-            if half is None:
-                continue
-            X_WB = query.GetPoseInWorld(self.geometries[i])
-            pose = self._X_OW.multiply(X_WB).GetAsMatrix34().tolist()
-            side = box_side_distance(pose, (pose[0][3], pose[1][3], pose[2][3]), half,
-                                     cylinder.radius, cylinder.length)
-            if side is not None:
-                distances[i] = side[0]
-                pairs[i] = side[1:]  # the contact, in the object's frame
-                continue
-            depth = box_in_cylinder_depth(X_WB, np.array(half), self._X_WO, cylinder.radius,
-                                          cylinder.length)
-            if depth > 0.0:
-                distances[i] = min(distances[i], -depth)
+    def _box_reading(self, query, i: int):
+        """A robot box's signed distance to the cylinder and its pair (the
+        contact, object frame, or the query's pair): the exact geometry's
+        (`box_cylinder_distance`) between the cap planes; past one, the
+        lesser of the query's and the exact lower bound; around the rim,
+        where no bound is positive, the query's, unless the exact depth
+        (`box_in_cylinder_depth`, which never under-states it) puts the box
+        inside."""
+        cylinder, half = self._cylinder, self._halves[i]
+        X_WB = query.GetPoseInWorld(self.geometries[i])
+        pose = self._X_OW.multiply(X_WB).GetAsMatrix34().tolist()
+        exact = box_cylinder_distance(pose, (pose[0][3], pose[1][3], pose[2][3]), half,
+                                      cylinder.radius, cylinder.length)
+        if exact is not None and exact[1] is not None:
+            return exact[0], exact[1:]
+        pair = query.ComputeSignedDistancePairClosestPoints(self.geometries[i], self._object)
+        if exact is not None:
+            return min(pair.distance, exact[0]), pair
+        depth = box_in_cylinder_depth(X_WB, np.array(half), self._X_WO, cylinder.radius,
+                                      cylinder.length)
+        return (-depth if depth > 0.0 else max(pair.distance, QUERY_MARGIN)), pair
 
     def _box_half(self, query, i: int) -> tuple | None:
         """Geometry i's half extents (a tuple), None if it is not a box."""
