@@ -201,3 +201,19 @@ def test_experiments_command_records_one_html_replay_per_trial(tmp_path):
     text = replay.read_text()
     assert any("hand_arm" in path for path in visualization.html_scene_paths(text))
     assert (tmp_path / "out" / "probes.csv").is_file()
+
+
+@pytest.mark.parametrize("rpy_deg", [[0.0, 90.0, 0.0], [0.0, 90.0, 60.0]])
+def test_the_replay_camera_looks_down_on_the_grasp_from_the_fingers_side(rpy_deg):
+    """The replay's camera is above the object's top, at its distance, on the
+    side the fingers wrap to (+across, as in docs/meshcat.png), and looks at
+    the object half a radius above its axis (issue 26: the first camera was low, on the other
+    side, with the hand behind the cylinder)."""
+    scenario = load_scenario(text=f"object: {{rpy_deg: {rpy_deg}}}")
+    position, target = visualization.grasp_camera(scenario, distance=0.3)
+    centre, across, top = visualization.inspection.cross_section_basis(scenario)
+    assert np.linalg.norm(position - target) == pytest.approx(0.3)
+    np.testing.assert_allclose(target, centre + 0.5 * scenario.object.radius * top, atol=1e-12)
+    view = position - target
+    assert view @ top > 0.3 * 0.3 and view @ across > 0.3 * 0.3
+    assert position[2] > target[2]

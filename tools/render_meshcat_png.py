@@ -8,6 +8,10 @@ grasp at the last probe), and screenshots it with a headless chromium:
     apt-get install -y chromium
     python tools/render_meshcat_png.py [--out docs/meshcat.png]
 
+With --replay it screenshots instead the HTML replay a user gets from
+`--record DIR` (the whole trial recorded, the camera as `look_at_grasp`
+sets it), as the page opens: docs/replay.png.
+
 No test depends on this script or on chromium.
 """
 
@@ -65,6 +69,22 @@ def write_scene_html(path: pathlib.Path, *, experiment: str, trial: int, probes:
     visualization.write_static_html(meshcat, path)
 
 
+def write_replay_html(path: pathlib.Path, *, experiment: str, trial: int, probes: int,
+                      switch_probe: int) -> None:
+    """Records the trial as `--record DIR` does and writes its replay."""
+    from pydrake.geometry import Meshcat
+
+    from drake_wbgrasp import visualization
+    from drake_wbgrasp.scenario.schema import load_scenario
+
+    scenario = load_scenario(
+        text=f"experiment: {{probes: {probes}, switch_probe: {switch_probe}}}")
+    runner = visualization.VisualizedTrialRunner(scenario, Meshcat())
+    result = runner.run(experiment, trial, record_html=path)
+    if result.status != "ok":
+        raise SystemExit(f"trial failed: {result.message}")
+
+
 def screenshot(html: pathlib.Path, png: pathlib.Path, size: str) -> None:
     """Screenshots a local HTML page with headless chromium."""
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -92,15 +112,21 @@ def main(argv=None) -> int:
     parser.add_argument("--distance", type=float, default=0.3,
                         help="camera distance from the contacts, m")
     parser.add_argument("--window-size", default="1200,900")
+    parser.add_argument("--replay", action="store_true",
+                        help="screenshot the trial's HTML replay as it opens instead")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(REPO))
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as folder:
         html = pathlib.Path(args.html) if args.html else pathlib.Path(folder) / "scene.html"
-        write_scene_html(html, experiment=args.experiment, trial=args.trial,
-                         probes=args.probes, switch_probe=args.switch_probe,
-                         distance=args.distance)
+        if args.replay:
+            write_replay_html(html, experiment=args.experiment, trial=args.trial,
+                              probes=args.probes, switch_probe=args.switch_probe)
+        else:
+            write_scene_html(html, experiment=args.experiment, trial=args.trial,
+                             probes=args.probes, switch_probe=args.switch_probe,
+                             distance=args.distance)
         screenshot(html, out, args.window_size)
     print(f"wrote {out}")
     return 0

@@ -116,10 +116,11 @@ def box_side_distance(R_CB, p_CB, half, radius: float):
     gx, gy = (a0 * h0, a1 * h1, a2 * h2), (b0 * h0, b1 * h1, b2 * h2)
     gz = (c0 * h0, c1 * h1, c2 * h2)
     live = [k for k in (0, 1, 2) if gx[k] * gx[k] + gy[k] * gy[k] > _POINT]
+    norms = [math.hypot(gx[k], gy[k]) for k in (0, 1, 2)]
     qx, qy = -px, -py  # the axis, from the box's centre
     outside, best, best_s = False, math.inf, None
     for k in live:
-        ax, ay = gx[k], gy[k]
+        ax, ay, norm_k = gx[k], gy[k], norms[k]
         reach = ax * qy - ay * qx  # n . q for n = (-ay, ax), g_k turned a quarter
         side = 1.0 if reach >= 0.0 else -1.0
         s = [0.0, 0.0, 0.0]  # the edge's centre: the other axes' signs
@@ -128,7 +129,7 @@ def box_side_distance(R_CB, p_CB, half, radius: float):
             if j == k:
                 continue
             c = ax * gy[j] - ay * gx[j]  # n . g_j
-            if abs(c) <= _PARALLEL * math.hypot(ax, ay) * math.hypot(gx[j], gy[j]):
+            if abs(c) <= _PARALLEL * norm_k * norms[j]:
                 sign = 1.0 if ax * gx[j] + ay * gy[j] >= 0.0 else -1.0
                 along.append((j, sign))
                 Gx, Gy = Gx + sign * gx[j], Gy + sign * gy[j]

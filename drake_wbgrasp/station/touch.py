@@ -8,9 +8,8 @@ distance is Drake's signed-distance query's, except for a robot box against
 a cylinder: there it is the exact geometry's (`box_cylinder`; the query was
 found 0.14 mm off near contact, and once 13.5 mm off), and the contact the
 box's nearest point projected on the side, with the side's inward normal.
-Elsewhere the contact
-is the query's witness on the object, projected on the exact surface, and
-the surface's inward normal there (`object_geometry`: the query's
+Elsewhere the contact is the query's witness on the object, projected on
+the exact surface, and the surface's inward normal there (`object_geometry`: the query's
 closest-point direction is up to 0.4 degrees off on a box-cylinder pair,
 measured). Distances stay in the world: a `Touch` gives touch,
 inside-or-not, points and normals.
@@ -30,12 +29,10 @@ from drake_wbgrasp.station.object_geometry import (
     object_pose,
 )
 
-#: [ours] A geometry the signed-distance query puts nearer the object than
-#: this is inside it, m: Drake's box-cylinder distance is accurate to a few
-#: micrometres (measured: witness points within 2 um of the exact surface),
-#: and the trials' exact depth watch found a sensed contact 0.8 um deep when
-#: 0 was the edge. Every configuration a motion ends in is then clear by the
-#: exact geometry too.
+#: [ours] A geometry read nearer the object than this is inside it, m:
+#: round-off with a margin (with 0 as the edge, the trials' exact depth watch
+#: once found a sensed contact 0.8 um deep). Every configuration a motion
+#: ends in is then clear by the exact geometry too.
 QUERY_MARGIN = 1e-5
 
 

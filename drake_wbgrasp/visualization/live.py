@@ -222,14 +222,26 @@ def set_object_opacity(meshcat: Meshcat, scenario: Scenario, alpha: float) -> No
                       Rgba(0.9, 0.4, 0.2, alpha))
 
 
-def look_at_grasp(meshcat: Meshcat, scenario: Scenario, distance: float = 0.35) -> None:
-    """Points Meshcat's camera at the top of the object, where the hand
-    grasps it, from obliquely along its axis (`distance` away, m)."""
+def grasp_camera(scenario: Scenario, distance: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+    """The replay's camera (position, target), world, m: at the top of the
+    object, where the hand grasps it, seen from above it and obliquely along
+    its axis, on the side the fingers wrap to (`distance` away): the view of
+    docs/meshcat.png, so that a replay opens on the hand, not on the arm
+    behind the object.
+
+    [ours] The first replay's camera (low, along the axis, from the side
+    opposite the fingers) showed the hand small and partly behind the
+    cylinder, with the arm filling a third of the view (issue 26)."""
     centre, across, top = cross_section_basis(scenario)
     axis = np.cross(top, across)
     target = centre + 0.5 * object_geometry(scenario.object).length_scale * top
-    direction = 0.9 * axis - 0.35 * across + 0.1 * top
-    meshcat.SetCameraPose(target + distance * direction / np.linalg.norm(direction), target)
+    direction = 0.7 * axis + 0.6 * across + 0.45 * top
+    return target + distance * direction / np.linalg.norm(direction), target
+
+
+def look_at_grasp(meshcat: Meshcat, scenario: Scenario, distance: float = 0.3) -> None:
+    """Points Meshcat's camera at the grasp (`grasp_camera`)."""
+    meshcat.SetCameraPose(*grasp_camera(scenario, distance))
 
 
 def html_commands(html: str) -> list[bytes]:

@@ -17,6 +17,7 @@ plant_config:
   sap_near_rigid_threshold: 0.0
   contact_surface_representation: polygon
   adjacent_bodies_collision_filters: true
+robot: {}
 model_url: package://drake_wbgrasp/sdf/variants/pads_graspit.sdf
 object:
   radius: 0.04
@@ -101,3 +102,4 @@ hold_test:
   ramp_rate_n_per_s: 20.0
   max_force_n: 40.0
   max_penetration_m: 0.005
+schedules: []
