@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from drake_wbgrasp.station.box_cylinder import box_cylinder_distance, box_cylinder_side
+from drake_wbgrasp.station.box_cylinder import box_cylinder_distance, nearest_to_axis
 from drake_wbgrasp.station.object_geometry import (
     _distance_to_box,
     box_in_cylinder_depth,
@@ -17,6 +17,27 @@ from drake_wbgrasp.station.object_geometry import (
 )
 
 RADIUS, LENGTH = 0.04, 0.30
+
+
+def _hull_side(vertices_W: np.ndarray, X_WC, radius: float, length: float):
+    """The reference form, vectorised over the box's vertex pairs: the
+    exact signed distance (m) of a box (its 8 vertices, world) to a
+    cylinder (pose X_WC, axis its z, centred), the box's nearest point's
+    projection on the side and the side's inward normal there (world), when
+    the whole box lies between the end-cap planes and the axis misses it
+    (then a cap is never nearer than the side). None otherwise: a cap may be
+    nearest, or the box is more than half a radius deep."""
+    origin = X_WC.translation()
+    axis = X_WC.rotation().col(2)
+    relative = vertices_W - origin
+    if np.abs(relative @ axis).max() > 0.5 * length:
+        return None
+    distance, point = nearest_to_axis(relative, axis)
+    if distance < 0.5 * radius:
+        return None
+    along = float(point @ axis)
+    outward = (point - along * axis) / distance
+    return distance - radius, origin + along * axis + radius * outward, -outward
 
 
 def _poses(count: int, seed: int):
@@ -45,11 +66,11 @@ def test_side_distance_is_the_exact_distance_and_depth():
     segment less the radius (a golden-section search), and the contact on
     the side lies that far from the box with the side's inward normal; inside,
     it is minus the vertex hull's depth. It agrees with the vertex hull's
-    form (`box_cylinder_side`)."""
+    form (`_hull_side`, over all vertex pairs)."""
     read = inside = 0
     for half, X_CB in _poses(1500, seed=3):
         side = _side(half, X_CB)
-        hull = box_cylinder_side(X_CB.multiply(box_vertices(half).T).T, RigidTransform(),
+        hull = _hull_side(X_CB.multiply(box_vertices(half).T).T, RigidTransform(),
                                  RADIUS, LENGTH)
         assert (side is None) == (hull is None)
         if side is None:

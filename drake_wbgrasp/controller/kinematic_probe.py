@@ -131,13 +131,7 @@ class KinematicProbe:
                 qa = m.hand_return(qa, opening, touch)
             touch = m.oracle.feel(qa)
         qa, touch = m.close(qa, touch)
-        if touch.blocked:
-            raise RuntimeError("kinematic world: a probe ended with robot geometry inside "
-                               "the object")
-        stats = dataclasses.replace(
-            s.stats, checks=s.stats.checks + m.oracle.checks - checks,
-            log=dataclasses.replace(m.log),
-            displacements=s.stats.displacements + ((moved,) if moved else ()))
+        stats = closed_probe_stats(s, touch, m.oracle.checks - checks, m.log, moved)
         return self._sense(s, qa, touch, space_index, time, search,
                            moved.executed if moved else 0.0, stats)
 
@@ -161,6 +155,20 @@ class KinematicProbe:
         pads = np.array([X_WP.multiply(p) for p in m.hand.palm_pad_points])
         return score_sensed(self, m, s, qa, touch, space_index, time, search, executed, stats,
                             pads=pads, opening=m.lift_opening(qa))
+
+
+def closed_probe_stats(s: KinematicState, touch, checks: int, log: MotionLog,
+                       moved) -> KinematicStats:
+    """The statistics after a probe whose closing ended in `touch` (both the
+    one-hand and the two-armed probe): `checks` more configurations checked,
+    the motions' `log`, the displacement `moved` (or None). A probe never
+    ends with robot geometry inside the object: that raises."""
+    if touch.blocked:
+        raise RuntimeError("kinematic world: a probe ended with robot geometry inside "
+                           "the object")
+    return dataclasses.replace(
+        s.stats, checks=s.stats.checks + checks, log=dataclasses.replace(log),
+        displacements=s.stats.displacements + ((moved,) if moved else ()))
 
 
 def return_and_displace(m: KinematicMotions, s: KinematicState, lifted: np.ndarray,

@@ -43,6 +43,7 @@ from drake_wbgrasp.controller.kinematic_motions import KinematicMotions, MotionL
 from drake_wbgrasp.controller.kinematic_probe import (
     KinematicState,
     KinematicStats,
+    closed_probe_stats,
     return_and_displace,
     score_sensed,
 )
@@ -112,13 +113,7 @@ class TwoArmProbe:
         touch = self.oracle.feel(qa)
         for side in self.sides:
             qa, touch = side.close(qa, touch)
-        if touch.blocked:
-            raise RuntimeError("kinematic world: a probe ended with robot geometry inside "
-                               "the object")
-        stats = dataclasses.replace(
-            s.stats, checks=s.stats.checks + self.oracle.checks - checks,
-            log=dataclasses.replace(log),
-            displacements=s.stats.displacements + ((moved,) if moved else ()))
+        stats = closed_probe_stats(s, touch, self.oracle.checks - checks, log, moved)
         return self._sense(s, qa, touch, space_index, time, search,
                            moved.executed if moved else 0.0, stats)
 

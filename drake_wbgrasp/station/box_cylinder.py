@@ -61,26 +61,6 @@ def nearest_to_axis(points: np.ndarray, axis: np.ndarray) -> tuple[float, np.nda
     return float(np.sqrt(distance2[k])), points[i] + t[k] * (points[j] - points[i])
 
 
-def box_cylinder_side(vertices_W: np.ndarray, X_WC, radius: float, length: float):
-    """The exact signed distance (m) of a box (its 8 vertices, world) to a
-    cylinder (pose X_WC, axis its z, centred), the box's nearest point's
-    projection on the side and the side's inward normal there (world), when
-    the whole box lies between the end-cap planes and the axis misses it
-    (then a cap is never nearer than the side). None otherwise: a cap may be
-    nearest, or the box is more than half a radius deep."""
-    origin = X_WC.translation()
-    axis = X_WC.rotation().col(2)
-    relative = vertices_W - origin
-    if np.abs(relative @ axis).max() > 0.5 * length:
-        return None
-    distance, point = nearest_to_axis(relative, axis)
-    if distance < 0.5 * radius:
-        return None
-    along = float(point @ axis)
-    outward = (point - along * axis) / distance
-    return distance - radius, origin + along * axis + radius * outward, -outward
-
-
 #: Below this squared length (m²) a box axis's projection across the
 #: cylinder's axis is taken as none: that axis is parallel to the cylinder's.
 _POINT = 1e-24
@@ -96,7 +76,7 @@ def box_side_distance(R_CB, p_CB, half, radius: float):
     the object at every check) and its half extents; with the box's nearest
     point projected on the side and the side's inward normal there (both in
     C). None where the axis passes through the box or within half a
-    radius of it (`box_cylinder_side`'s case).
+    radius of it.
 
     Seen along the axis, the box is a zonotope: its centre plus the sum of
     s_k g_k, s_k in [-1, 1], g_k its k-th half axis projected across the

@@ -110,7 +110,7 @@ class TouchReader:
         # A robot box against a cylinder is read from the exact geometry.
         self._cylinder = object_config if isinstance(self._geometry, CylinderGeometry) else None
         self._X_OW = self._X_WO.inverse()
-        self._halves: dict[int, tuple | None] = {}  # geometry -> a box's half extents
+        self._halves: list | None = None  # per geometry, a box's half extents (`_box_halves`)
 
     def reading(self, query, base: Reading | None = None, moving=None,
                 travel=0.0) -> Reading:
@@ -127,16 +127,17 @@ class TouchReader:
             indices = moving
         geometries, target = self.geometries, self._object
         signed_distance = query.ComputeSignedDistancePairClosestPoints
+        halves = self._box_halves(query)
         for i in indices:
-            if self._cylinder is not None and self._box_half(query, i) is not None:
-                distances[i], pairs[i] = self._box_reading(query, i)
+            if halves[i] is not None:
+                distances[i], pairs[i] = self._box_reading(query, i, halves[i])
                 continue
             pair = signed_distance(geometries[i], target)
             distances[i] = pair.distance
             pairs[i] = pair
         return Reading(distances=distances, pairs=pairs)
 
-    def _box_reading(self, query, i: int):
+    def _box_reading(self, query, i: int, half: tuple):
         """A robot box's signed distance to the cylinder and its pair (the
         contact, object frame, or the query's pair): the exact geometry's
         (`box_cylinder_distance`) between the cap planes; past one, the
@@ -144,7 +145,7 @@ class TouchReader:
         where no bound is positive, the query's, unless the exact depth
         (`box_in_cylinder_depth`, which never under-states it) puts the box
         inside."""
-        cylinder, half = self._cylinder, self._halves[i]
+        cylinder = self._cylinder
         X_WB = query.GetPoseInWorld(self.geometries[i])
         pose = self._X_OW.multiply(X_WB).GetAsMatrix34().tolist()
         exact = box_cylinder_distance(pose, (pose[0][3], pose[1][3], pose[2][3]), half,
@@ -158,15 +159,19 @@ class TouchReader:
                                       cylinder.length)
         return (-depth if depth > 0.0 else max(pair.distance, QUERY_MARGIN)), pair
 
-    def _box_half(self, query, i: int) -> tuple | None:
-        """Geometry i's half extents (a tuple), None if it is not a box."""
-        if i not in self._halves:
+    def _box_halves(self, query) -> list:
+        """Per geometry, the half extents (a tuple) of a box read against the
+        cylinder exactly; None for geometry that is not a box, and for every
+        geometry when the object is no cylinder. Read once from the scene
+        graph's inspector."""
+        if self._halves is None:
             from pydrake.geometry import Box
 
-            shape = query.inspector().GetShape(self.geometries[i])
-            self._halves[i] = (tuple(0.5 * float(x) for x in shape.size())
-                               if isinstance(shape, Box) else None)
-        return self._halves[i]
+            shapes = [query.inspector().GetShape(g) for g in self.geometries]
+            self._halves = [tuple(0.5 * float(x) for x in shape.size())
+                            if self._cylinder is not None and isinstance(shape, Box) else None
+                            for shape in shapes]
+        return self._halves
 
     def touch(self, reading: Reading) -> Touch:
         """What the regions feel in a reading."""
