@@ -55,11 +55,16 @@ class TrialRunners:
 
         # The command has checked it, for the experiments it runs.
         scenario = load_scenario(text=scenario_yaml, experiments=())
+        two_arms = len(robot_spec(scenario.robot).hands) > 1
         if self.viewer.enabled:
-            from drake_wbgrasp.visualization import VisualizedTrialRunner
+            from drake_wbgrasp.visualization import (
+                VisualizedTrialRunner,
+                VisualizedTwoArmTrialRunner,
+            )
 
-            return VisualizedTrialRunner(scenario, record_dir=self.viewer.record_dir)
-        if len(robot_spec(scenario.robot).hands) > 1:
+            visualized = VisualizedTwoArmTrialRunner if two_arms else VisualizedTrialRunner
+            return visualized(scenario, record_dir=self.viewer.record_dir)
+        if two_arms:
             from drake_wbgrasp.trial.twoarm_runner import TwoArmTrialRunner
 
             return TwoArmTrialRunner(scenario)

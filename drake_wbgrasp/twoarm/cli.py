@@ -6,9 +6,12 @@ experiments (its `schedules:`), in the kinematic world.
 
 The scenario is built in layers as the experiments command builds it (the
 defaults, --scenario-name, --scenario FILE, --scenario-text, then the
-shortcuts). Exit status: 0 every trial succeeded; 1 some trial failed; 2 bad
-input (one line `error: <field>: <value>: <allowed>` on stderr, nothing
-written).
+shortcuts). `--record DIR` writes, as the experiments command's does, every
+trial run (each of --trials of each chosen experiment) as a self-contained
+HTML replay DIR/{experiment}_trial{NNN}.html, running them in this process
+(`visualization.twoarm_replay`: its camera frames both hands). Exit
+status: 0 every trial succeeded; 1 some trial failed; 2 bad input (one line
+`error: <field>: <value>: <allowed>` on stderr, nothing written).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from drake_wbgrasp.scenario.errors import InputError
 from drake_wbgrasp.scenario.robot import UpperBody
@@ -49,6 +53,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", help="random seed (>= 0)")
     parser.add_argument("--workers", default="1", help="worker processes (default 1)")
     parser.add_argument("--out", default="results_twoarm", help="output folder")
+    parser.add_argument("--record", metavar="DIR",
+                        help="write a self-contained HTML replay of each trial into DIR, "
+                        "EXPERIMENT_trialNNN.html, every trial of the chosen experiments "
+                        "(runs them in this process, whatever --workers; the camera in "
+                        "front of the object, framing both hands)")
     return parser
 
 
@@ -89,6 +98,9 @@ def load(args) -> tuple:
     check_schedules(scenario)
     if not str(args.workers).isdigit() or int(args.workers) < 1:
         raise InputError("--workers", args.workers, "an integer >= 1")
+    if args.record is not None and Path(args.record).exists() \
+            and not Path(args.record).is_dir():
+        raise InputError("--record", args.record, "a folder (this is a file)")
     return scenario, [n for n in names if n in chosen]
 
 
@@ -103,7 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from drake_wbgrasp.twoarm.run import run
 
     summary = run(scenario=scenario, experiments=experiments, out_dir=args.out,
-                  workers=int(args.workers))
+                  workers=int(args.workers), record_dir=args.record)
     failed = sum(summary["failed"].values())
     print(f"{sum(1 for _ in experiments)} experiments, {failed} failed trials, "
           f"{summary['wall_s']:.0f} s; see {args.out}/report.md")

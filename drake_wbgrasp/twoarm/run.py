@@ -7,7 +7,11 @@ spawned worker processes (each builds its own runner; a trial's result
 depends only on the seed and its index, so the files are the same bytes
 however the trials are spread), and writes probes.csv, trials.csv,
 scenario.yaml, one figure per experiment, a comparison figure, summary.json
-and report.md (`twoarm.report`).
+and report.md (`twoarm.report`). With `record_dir` the trials run in this
+process, each drawn in Meshcat and written as a self-contained HTML replay,
+{record_dir}/{experiment}_trial{trial:03d}.html
+(`visualization.VisualizedTwoArmTrialRunner`, as the experiments command's
+--record).
 """
 
 from __future__ import annotations
@@ -46,11 +50,12 @@ def _runner(scenario_yaml: str):
     return _RUNNERS[scenario_yaml]
 
 
-def run_trial(scenario_yaml: str, experiment: str, trial: int) -> dict:
+def run_trial(scenario_yaml: str, experiment: str, trial: int, runner=None) -> dict:
     """One trial of the scenario (its resolved YAML) as plain data: its
-    trial row, its probe rows and its CPU time."""
+    trial row, its probe rows and its CPU time; run by `runner` if given
+    (else this process's runner of the scenario)."""
     start = time.process_time()
-    result = _runner(scenario_yaml).run(experiment, trial)
+    result = (runner or _runner(scenario_yaml)).run(experiment, trial)
     cpu = time.process_time() - start
     row = {"experiment": experiment, "trial": trial, "status": result.status,
            "message": result.message, "probes": len(result.probes),
@@ -81,8 +86,11 @@ def _cell(value):
 
 
 def run(*, scenario: Scenario, experiments: Sequence[str], out_dir: str | Path,
-        workers: int = 1) -> dict:
+        workers: int = 1, record_dir: str | Path | None = None) -> dict:
     """Runs the experiments' trials and writes the run's files into out_dir.
+
+    With record_dir, every trial runs in this process (workers unused) and
+    is also written there as an HTML replay (see the module).
 
     Returns:
         The summary (`report.summarise`), also written as summary.json.
@@ -95,7 +103,15 @@ def run(*, scenario: Scenario, experiments: Sequence[str], out_dir: str | Path,
     jobs = [(text, name, trial) for name in experiments
             for trial in range(scenario.experiment.trials)]
     wall = time.perf_counter()
-    if workers <= 1:
+    if record_dir is not None:
+        from drake_wbgrasp.scenario.schema import load_scenario
+        from drake_wbgrasp.visualization.twoarm_replay import VisualizedTwoArmTrialRunner
+
+        workers = 1
+        runner = VisualizedTwoArmTrialRunner(load_scenario(text=text, experiments=()),
+                                             record_dir=Path(record_dir))
+        results = [run_trial(*job, runner=runner) for job in jobs]
+    elif workers <= 1:
         results = [_job(job) for job in jobs]
     else:
         with multiprocessing.get_context("spawn").Pool(workers) as pool:

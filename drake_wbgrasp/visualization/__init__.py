@@ -20,8 +20,9 @@ true object's surface, taking one probe apart step by step
 is used only here, to judge the sensing; the controller never sees it.
 
 The modules: drawing (the contact drawing in Meshcat), live (a trial drawn
-and recorded), inspection (reading and judging a grasp), probe_breakdown
-(one probe step by step).
+and recorded), twoarm_replay (the same for two arms, and its camera),
+inspection (reading and judging a grasp), probe_breakdown (one probe step by
+step).
 """
 
 from drake_wbgrasp.visualization.drawing import (
@@ -62,15 +63,17 @@ from drake_wbgrasp.visualization.live import (
     write_static_html,
 )
 from drake_wbgrasp.visualization.probe_breakdown import ProbeBreakdown, explain_probe
+from drake_wbgrasp.visualization.twoarm_replay import VisualizedTwoArmTrialRunner, twoarm_camera
 
 __all__ = [
     "CONTACTS_PREFIX", "CONTACT_PUBLISH_PERIOD", "PROBE_PREFIX",
     "RECORDING_FPS", "ContactStyle", "ContactVisualizer", "ProbeBreakdown", "SurfaceError",
-    "VisualizedTrialRunner", "add_contact_visualizer", "build_visualized_diagram",
+    "VisualizedTrialRunner", "VisualizedTwoArmTrialRunner", "add_contact_visualizer",
+    "build_visualized_diagram",
     "draw_probe", "explain_probe", "fingers_across_axis_deg", "grasp_camera",
     "html_commands", "html_scene_paths", "last_probe", "look_at_grasp", "net_wrench", "object_pose",
     "object_visual_path",
     "opposition_angle_deg", "palm_pads_angle_deg", "plot_probe_curves", "plot_sensed_vs_true",
     "probe_contacts", "run_trial_with_meshcat", "sensed_contacts",
-    "set_object_opacity", "show_start", "surface_errors", "write_static_html",
+    "set_object_opacity", "show_start", "surface_errors", "twoarm_camera", "write_static_html",
 ]
