@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: test experiments
+.PHONY: test experiments bench-tests
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,3 +16,7 @@ test: $(VENV)/.installed
 
 experiments: $(VENV)/.installed
 	$(PY) -m drake_wbgrasp.experiments $(ARGS)
+
+# The benchmark-sized checks the suite leaves out (pytest's `bench` marker).
+bench-tests: $(VENV)/.installed
+	$(PY) -m pytest -q -m bench

@@ -22,8 +22,10 @@ REPLAY_TOLERANCE_RAD = 1e-5
 @pytest.fixture(scope="module")
 def dut(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
+    # One throughput trial per worker of the larger count: the rows and the
+    # same-trials check need no more (the bench itself runs two per worker).
     result = bench.run(scenario=load_scenario(text=SCENARIO), experiments=[EXPERIMENT],
-                       trials=1, probes=2, repeats=1, out=out)
+                       trials=1, probes=2, repeats=1, throughput_trials=2, out=out)
     return result, out
 
 

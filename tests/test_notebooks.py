@@ -49,18 +49,38 @@ def test_notebook_is_thin_and_reads_the_test_flag(path):
     assert "class " not in code, "a notebook defines no classes: the logic is the package's"
 
 
+def _default_world(path: Path) -> str:
+    """The world a notebook runs in when DRAKE_WBGRASP_WORLD is not set."""
+    return "kinematic" if path.name.startswith("06_") else "hydroelastic"
+
+
+def _runs(world: str):
+    """A notebook's run in one world: the suite runs each notebook in the
+    world a user gets by opening it (its default); the other world's run is a
+    benchmark-sized check (`-m bench`, `make bench-tests`: about 35 s of the
+    suite's time), which proves the same cells in the second world."""
+    return [pytest.param(path, world, id=f"{path.stem}-{world}",
+                         marks=() if _default_world(path) == world else pytest.mark.bench)
+            for path in NOTEBOOKS
+            if not (path.name.startswith("06_") and world == "hydroelastic")]
+
+
+def test_the_default_world_is_the_notebooks_own():
+    """The split of `_runs` follows what each notebook reads when no world is set."""
+    for path in NOTEBOOKS:
+        notebook = nbformat.read(path, as_version=4)
+        code = "\n".join(cell.source for cell in notebook.cells if cell.cell_type == "code")
+        assert f'"DRAKE_WBGRASP_WORLD", "{_default_world(path)}")' in code, path.name
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("world", ["hydroelastic", "kinematic"])
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.stem)
+@pytest.mark.parametrize(("path", "world"), _runs("hydroelastic") + _runs("kinematic"))
 def test_notebook_runs(path, world, tmp_path, monkeypatch):
     """The notebook executes top to bottom under the test flag, in a temp dir,
     in either world (its DRAKE_WBGRASP_WORLD), with no error and no pydrake
-    deprecation warning in its outputs."""
+    deprecation warning in its outputs. Two arms run in the kinematic world
+    only: the physics controller drives one hand (docs/twoarm.md, 'Physics')."""
     from nbclient import NotebookClient
-
-    if path.name.startswith("06_") and world == "hydroelastic":
-        pytest.skip("two arms run in the kinematic world only: the physics controller "
-                    "drives one hand (docs/twoarm.md, 'Physics')")
 
     package_root = str(Path(drake_wbgrasp.__file__).resolve().parent.parent)
     python_path = os.environ.get("PYTHONPATH")

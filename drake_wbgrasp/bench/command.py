@@ -48,7 +48,8 @@ def _machine() -> dict:
 
 def run(*, scenario: Scenario, experiments: Sequence[str], trials: int, probes: int,
         repeats: int, worker_counts: Sequence[int] = WORKER_COUNTS,
-        profile_top: int = 0, out: str | os.PathLike | None = None) -> dict:
+        throughput_trials: int | None = None, profile_top: int = 0,
+        out: str | os.PathLike | None = None) -> dict:
     """Runs the bench.
 
     Args:
@@ -59,6 +60,10 @@ def run(*, scenario: Scenario, experiments: Sequence[str], trials: int, probes: 
         repeats: how many times each closed-loop trial and replay is timed.
         worker_counts: the worker counts whose throughput is measured (the
             same jobs each time); empty to skip.
+        throughput_trials: trials per experiment of the throughput runs
+            (None: at least two per worker of the largest count, so that
+            none idles; a test that checks the bench's rows, not its
+            numbers, asks for fewer).
         profile_top: if > 0, profile one closed-loop trial and keep this many
             top entries.
         out: if given, bench.json is written in this folder.
@@ -80,7 +85,8 @@ def run(*, scenario: Scenario, experiments: Sequence[str], trials: int, probes: 
     closed = measure_closed_vs_physics(scenario, jobs, repeats)
     # Every worker count runs the same jobs: at least two per worker of the
     # largest count, so that none idles (more trial indices if needed).
-    throughput_trials = max(trials, 2 * max(worker_counts, default=1))
+    if throughput_trials is None:
+        throughput_trials = max(trials, 2 * max(worker_counts, default=1))
     throughput_jobs = [(experiment, trial) for experiment in experiments
                        for trial in range(throughput_trials)]
     throughput = {workers: measure_throughput(scenario, throughput_jobs, workers)
