@@ -1,0 +1,360 @@
+"""The hold test of the two-armed runs' final grasps (issue 26: a heavier
+object, 5 kg, its weight in 6 directions): does the whole-body grasp hold
+where the hands alone do not?
+
+    python -m drake_wbgrasp.twoarm.hold --scenario-name twoarm_drum --out DIR
+    python -m drake_wbgrasp.twoarm.hold --scenario-name twoarm_box box-sequence --trials 5
+
+The two-arm command's results folder keeps no final grasp, so each trial is
+run again in this process (`TwoArmTrialRunner`, the kinematic world: a
+trial's result depends only on the seed and its index, the same trial as
+the run's), its final grasp (positions, last command) handed to the
+physics hold test (`trial.hold_test`) on the scenario's robot with the
+object free at the trial's pose, of mass --mass-kg (default 5).
+
+The rule, fixed before any result was read (docs/twoarm.md, "The hold test
+at 5 kg"):
+  - only the load changes with the question: weight m g, each direction
+    duration_s, the same thresholds; the squeeze (the hand's grip, 0.1 rad
+    on each closing joint) and the depth bound (a check on the contact
+    model, 5 mm) do not scale with the load;
+  - the squeeze is ramped (`RampedHoldTester`): the kinematic world hands
+    over contacts at a gap of up to 0.2 mm, which the discrete solver does
+    not see as contact in its first step, so a squeeze applied as a step is
+    carried out unopposed (0.04-0.05 rad in 10 ms, a fingertip 5.95 mm
+    deep: the failure first seen); the command advances at most
+    MAX_SQUEEZE_PER_STEP_RAD a time step, then holds settle_s;
+  - a settle past the depth bound: the trial holds in no direction, with
+    that reason; a direction past it under the load, or slipping: that
+    direction does not hold, with its reason; the others are still tested
+    from the same settled state.
+Writes DIR/hold.csv (a row a trial), DIR/grasps.json (the final grasps)
+and DIR/hold.md (the table). Exit status 0; 2 bad input (one line naming
+the field, nothing run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from drake_wbgrasp.trial.hold_test import DIRECTIONS, HoldFailure, HoldTester
+
+#: [ours] The squeeze's ramp: at most this much a time step on each closing
+#: joint, rad (0.2 mm at a 10 cm lever: the kinematic world's touch band).
+MAX_SQUEEZE_PER_STEP_RAD = 0.002
+DIRECTION_NAMES = tuple(name for name, _, _ in DIRECTIONS)
+EXIT_BAD_INPUT = 2
+
+
+class RampedHoldTester(HoldTester):
+    """`HoldTester` whose settle ramps the squeeze and whose directions are
+    tested one by one, a physics check in one ending that one alone
+    (`hold`)."""
+
+    def ramp_steps(self) -> int:
+        """How many time steps the squeeze's ramp takes."""
+        squeeze = self.scenario.hold_test.squeeze_rad
+        return max(1, math.ceil(squeeze / MAX_SQUEEZE_PER_STEP_RAD - 1e-9))
+
+    def ramped_command(self, robot_command: np.ndarray, fraction: float) -> np.ndarray:
+        """The desired state with `fraction` of the squeeze (`hold_command`'s
+        at 1)."""
+        n = len(self.closing_direction)
+        q = np.asarray(robot_command, dtype=float)[:n]
+        q = q + fraction * self.scenario.hold_test.squeeze_rad * self.closing_direction
+        return np.concatenate([np.clip(q, self._actuated_lower, self._actuated_upper),
+                               np.zeros(n)])
+
+    def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
+        """The grasped state after the ramp and settle_s at the full squeeze,
+        the object locked."""
+        plant, config = self._plant, self.scenario.hold_test
+        context = self.diagram.CreateDefaultContext()
+        plant_context = plant.GetMyMutableContextFromRoot(context)
+        plant.SetPositions(plant_context, self.scene.robot, np.asarray(robot_positions))
+        if X_WO is not None:
+            plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, self._object, X_WO)
+        X_WO = plant.EvalBodyPoseInWorld(plant_context, self._object)
+        self.load.set_load(self.load.GetMyMutableContextFromRoot(context),
+                           direction=np.zeros(3))
+        self._object.Lock(plant_context)
+        port = plant.get_desired_state_input_port(self.scene.robot)
+        samples = self._new_trace(traces, "settle", trace)
+        steps, dt = self.ramp_steps(), self.scenario.plant_config.time_step
+        for k in range(1, steps + 1):
+            port.FixValue(plant_context, self.ramped_command(robot_command, k / steps))
+            self._advance(context, dt, X_WO, stop_on_slip=False, trace=samples)
+        self._advance(context, config.settle_s, X_WO, stop_on_slip=False, trace=samples)
+        return context, X_WO
+
+    def settle_time_s(self) -> float:
+        """Simulated time of the settle, s."""
+        return self.ramp_steps() * self.scenario.plant_config.time_step \
+            + self.scenario.hold_test.settle_s
+
+    def hold(self, robot_positions, robot_command, *, X_WO=None) -> dict:
+        """The 6 directions' holds of one grasp (no slip ramp); never raises.
+
+        Returns:
+            hold_status ("ok" or "failed": the settle failed), hold_reason,
+            settle_depth_m, and per direction held_<d> (0/1), reason_<d>
+            ("" if held), depth_<d>_m, translation_<d>_m, rotation_<d>_deg;
+            sim_s, wall_s.
+        """
+        start = time.perf_counter()
+        row: dict = {"hold_status": "ok", "hold_reason": ""}
+        for name in DIRECTION_NAMES:
+            row.update({f"held_{name}": 0, f"reason_{name}": "", f"depth_{name}_m": math.nan,
+                        f"translation_{name}_m": math.nan, f"rotation_{name}_deg": math.nan})
+        self._max_penetration, self._min_margin = 0.0, math.inf
+        sim = 0.0
+        try:
+            settled, X_WO = self._settle(robot_positions, robot_command, X_WO, [], False)
+        except HoldFailure as failure:
+            settled = None
+            row.update(hold_status="failed", hold_reason=f"settle: {failure}")
+        except (RuntimeError, ValueError) as error:  # Drake's: the solver, the inputs
+            settled = None
+            row.update(hold_status="failed",
+                       hold_reason=f"settle: {type(error).__name__}: {error}".splitlines()[0])
+        row["settle_depth_m"] = self._max_penetration
+        if settled is None:
+            for name in DIRECTION_NAMES:
+                row[f"reason_{name}"] = "settle failed"
+        else:
+            sim += self.settle_time_s()
+            settle_depth = self._max_penetration
+            for name, axis, sign in DIRECTIONS:
+                self._max_penetration = settle_depth
+                sim += self._one_direction(row, name, settled, X_WO,
+                                           sign * X_WO.rotation().col(axis))
+        row.update(sim_s=sim, wall_s=time.perf_counter() - start)
+        return row
+
+    def _one_direction(self, row: dict, name: str, settled, X_WO, direction) -> float:
+        """Fills one direction's columns of `row`; returns its sim time."""
+        config = self.scenario.hold_test
+        try:
+            watch = self._released(settled, X_WO, direction, base=self._weight, rate=0.0,
+                                   duration=config.duration_s, stop_on_slip=True, trace=None)
+        except HoldFailure as failure:
+            row[f"reason_{name}"] = f"{failure} under the load"
+            row[f"depth_{name}_m"] = self._max_penetration
+            return 0.0
+        held = not watch.slipped
+        row[f"held_{name}"] = int(held)
+        row[f"translation_{name}_m"] = watch.translation
+        row[f"rotation_{name}_deg"] = watch.rotation
+        row[f"depth_{name}_m"] = self._max_penetration
+        if not held:
+            which = "moved" if watch.translation >= config.max_translation_m else "turned"
+            row[f"reason_{name}"] = (f"slipped ({which}: {watch.translation * 1000:.1f} mm, "
+                                     f"{watch.rotation:.1f} deg, at {watch.elapsed:.2f} s)")
+        return watch.elapsed
+
+
+def final_grasp_of_trial(runner, experiment: str, trial: int) -> dict:
+    """Runs one trial of `runner` (a `TwoArmTrialRunner`) and returns its
+    status, message, initial condition and final grasp (q, command)."""
+    from drake_wbgrasp.trial.hold_test import final_grasp
+
+    result = runner.run(experiment, trial)
+    record = {"experiment": experiment, "trial": trial, "trial_status": result.status,
+              "trial_message": result.message, "initial_condition": result.initial_condition}
+    if result.status == "ok":
+        q, command = final_grasp(runner, experiment)
+        record.update(q=q.tolist(), command=command.tolist())
+    return record
+
+
+def hold_of_grasp(base_scenario, record: dict) -> dict:
+    """The hold row of one trial's grasp record (`final_grasp_of_trial`)."""
+    from drake_wbgrasp.trial.twoarm_starts import trial_scenario
+
+    row = {"experiment": record["experiment"], "trial": record["trial"],
+           "trial_status": record["trial_status"], "trial_message": record["trial_message"]}
+    if record["trial_status"] != "ok":
+        row.update(hold_status="failed", hold_reason=f"trial: {record['trial_message']}")
+        for name in DIRECTION_NAMES:
+            row.update({f"held_{name}": 0, f"reason_{name}": "trial failed"})
+        return row
+    tester = RampedHoldTester(trial_scenario(base_scenario, record["initial_condition"]))
+    row.update(tester.hold(np.array(record["q"]), np.array(record["command"])))
+    return row
+
+
+def run_holds(scenario, experiments: Sequence[str], trials: Sequence[int], *,
+              log=None) -> tuple[list, list]:
+    """(hold rows, grasp records) of every (experiment, trial), in order."""
+    import dataclasses
+
+    from drake_wbgrasp.trial.twoarm_runner import TwoArmTrialRunner
+
+    scenario = dataclasses.replace(scenario, hold_test=dataclasses.replace(
+        scenario.hold_test, enabled=False))
+    runner = TwoArmTrialRunner(scenario)
+    rows, grasps = [], []
+    for experiment in experiments:
+        for trial in trials:
+            start = time.perf_counter()
+            record = final_grasp_of_trial(runner, experiment, trial)
+            trial_wall = time.perf_counter() - start
+            row = hold_of_grasp(scenario, record)
+            row["trial_wall_s"] = trial_wall
+            rows.append(row)
+            grasps.append(record)
+            if log is not None:
+                held = "".join("+" if row.get(f"held_{n}") else "." for n in DIRECTION_NAMES)
+                print(f"{experiment} trial {trial}: {held} {row.get('hold_reason', '')} "
+                      f"({trial_wall:.1f} s trial, {row.get('wall_s', 0.0):.1f} s hold)",
+                      file=log, flush=True)
+    return rows, grasps
+
+
+def summarise(rows: Sequence[dict]) -> list[dict]:
+    """Per run (experiment): trials, holds per direction, all six, the
+    reasons of the non-holds (reason -> count, numbers stripped)."""
+    table = []
+    for experiment in dict.fromkeys(r["experiment"] for r in rows):
+        mine = [r for r in rows if r["experiment"] == experiment]
+        reasons: Counter = Counter()
+        for r in mine:
+            for name in DIRECTION_NAMES:
+                if not r.get(f"held_{name}"):
+                    reasons[_reason_kind(r.get(f"reason_{name}", ""), r)] += 1
+        table.append({"experiment": experiment, "trials": len(mine),
+                      **{name: sum(int(r.get(f"held_{name}", 0)) for r in mine)
+                         for name in DIRECTION_NAMES},
+                      "all_six": sum(all(r.get(f"held_{n}") for n in DIRECTION_NAMES)
+                                     for r in mine),
+                      "reasons": dict(reasons.most_common())})
+    return table
+
+
+def _reason_kind(reason: str, row: dict) -> str:
+    """A non-hold's reason without its numbers."""
+    if reason in ("settle failed", "trial failed"):
+        words = row.get("hold_reason", "").split(" ")
+        return f"{reason}: {words[1]}" if len(words) > 1 else reason
+    if reason.startswith("slipped"):
+        return "slipped (" + reason.split("(", 1)[1].split(":")[0] + ")"
+    return reason.split(" ")[0] + (" under the load" if "under the load" in reason else "")
+
+
+def table_markdown(table: Sequence[dict], mass_kg: float) -> str:
+    """The per-run table as Markdown."""
+    head = ("| run | trials | " + " | ".join(f"{n.replace('_', ' ')}" for n in DIRECTION_NAMES)
+            + " | all 6 | reasons of the non-holds (direction-trials) |")
+    lines = [f"Hold test at {mass_kg:g} kg (weight {mass_kg * 9.81:.1f} N), holds of trials "
+             "per direction of the object's frame:", "", head,
+             "|" + "---|" * (len(DIRECTION_NAMES) + 4)]
+    for t in table:
+        reasons = "; ".join(f"{k} {v}" for k, v in t["reasons"].items()) or "-"
+        lines.append(f"| {t['experiment']} | {t['trials']} | "
+                     + " | ".join(str(t[n]) for n in DIRECTION_NAMES)
+                     + f" | {t['all_six']} | {reasons} |")
+    return "\n".join(lines) + "\n"
+
+
+def write(out: Path, rows: Sequence[dict], grasps: Sequence[dict], mass_kg: float) -> str:
+    """Writes hold.csv, grasps.json and hold.md into `out`; returns the table."""
+    out.mkdir(parents=True, exist_ok=True)
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    stream = io.StringIO()
+    writer = csv.DictWriter(stream, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    (out / "hold.csv").write_text(stream.getvalue())
+    (out / "grasps.json").write_text(json.dumps(list(grasps)))
+    text = table_markdown(summarise(rows), mass_kg)
+    (out / "hold.md").write_text(text)
+    return text
+
+
+def _parser() -> argparse.ArgumentParser:
+    from drake_wbgrasp.scenario.errors import InputError
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message: str):
+            raise InputError("arguments", "?", message)
+
+    parser = Parser(prog="python -m drake_wbgrasp.twoarm.hold",
+                    description="The hold test of a two-armed scenario's final grasps.")
+    parser.add_argument("experiment", nargs="*", help="the scenario's schedules (default all)")
+    parser.add_argument("--scenario-name", default="twoarm_box")
+    parser.add_argument("--scenario-text", metavar="YAML", help="inline scenario YAML")
+    parser.add_argument("--trials", default=None,
+                        help="trials per experiment, the first N (default the scenario's)")
+    parser.add_argument("--mass-kg", default="5.0", help="the object's mass, kg (default 5)")
+    parser.add_argument("--out", default="results_twoarm_hold", help="output folder")
+    return parser
+
+
+def load(argv: Sequence[str] | None) -> tuple:
+    """(scenario, experiments, trials, out) of the command line, checked.
+
+    Raises:
+        InputError: bad input, naming the field.
+    """
+    from drake_wbgrasp.scenario.errors import InputError
+    from drake_wbgrasp.scenario.schema import (
+        named_scenario,
+        scenario_from_layers,
+        validate_scenario,
+    )
+    from drake_wbgrasp.scenario.world import Kinematic
+    from drake_wbgrasp.scenario.yaml_layers import YamlLayer
+
+    args = _parser().parse_args(argv)
+    layers = [named_scenario(args.scenario_name)]
+    if args.scenario_text:
+        layers.append(YamlLayer(label="--scenario-text", option="--scenario-text",
+                                text=args.scenario_text))
+    layers.append(YamlLayer(label="--mass-kg", option="--mass-kg",
+                            text=f"hold_test: {{mass_kg: {args.mass_kg}}}"))
+    scenario = validate_scenario(scenario_from_layers(layers), experiments=())
+    if not isinstance(scenario.world, Kinematic) or not scenario.schedules:
+        raise InputError("--scenario-name", args.scenario_name,
+                         "a two-armed scenario of the kinematic world with schedules")
+    names = [s.name for s in scenario.schedules]
+    for name in args.experiment:
+        if name not in names:
+            raise InputError("EXPERIMENT", name, "one of " + ", ".join(names))
+    trials = scenario.experiment.trials if args.trials is None else args.trials
+    if not str(trials).isdigit() or int(trials) < 1:
+        raise InputError("--trials", trials, "an integer >= 1")
+    chosen = [n for n in names if n in args.experiment] if args.experiment else names
+    return scenario, chosen, range(int(trials)), Path(args.out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parses the command line and runs; returns the exit status."""
+    from drake_wbgrasp.scenario.errors import InputError
+
+    try:
+        scenario, experiments, trials, out = load(argv)
+    except (InputError, ValueError) as error:
+        line = error.line() if isinstance(error, InputError) else f"error: {error}"
+        print(" ".join(line.split()), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    start = time.perf_counter()
+    rows, grasps = run_holds(scenario, experiments, trials, log=sys.stderr)
+    text = write(out, rows, grasps, scenario.hold_test.mass_kg)
+    print(text + f"\n{len(rows)} trials, {time.perf_counter() - start:.0f} s wall; "
+          f"see {out}/hold.csv")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
