@@ -54,6 +54,7 @@ def _deepest_digit(dut, samples) -> float:
     return deepest
 
 
+@pytest.mark.slow
 def test_a_ramped_squeeze_from_a_hair_off_settles_shallower_than_a_step():
     """The scripted hand resting on the cylinder, each closing joint backed
     off 0.02 rad (its fingers a hair off the cylinder, as the kinematic
@@ -74,6 +75,28 @@ def test_a_ramped_squeeze_from_a_hair_off_settles_shallower_than_a_step():
         depths.append(_deepest_digit(dut, traces[0][1]))
     step, ramped = depths
     assert ramped + 0.0005 < step
+
+
+@pytest.mark.slow
+def test_the_hold_of_a_grasp_gives_every_direction_a_verdict_and_a_reason():
+    """`RampedHoldTester.hold` on the scripted hand closed on the cylinder
+    (0.5 kg): the settle passes within the depth bound, each of the six
+    directions is held or not, a direction that is not has its reason, and
+    the simulated time is the settle's and the directions' (each at most
+    duration_s)."""
+    hand = close_hand(TOUCH, duration=0.3)
+    kin = hand["kin"]
+    scenario = Scenario()
+    dut = RampedHoldTester(scenario)
+    qa = kin.actuated_positions(hand["q"])
+    row = dut.hold(kin.full_positions(qa), qa)
+    assert row["hold_status"] == "ok", row["hold_reason"]
+    assert 0.0 <= row["settle_depth_m"] <= scenario.hold_test.max_penetration_m
+    for name in hold.DIRECTION_NAMES:
+        assert row[f"held_{name}"] in (0, 1)
+        assert (row[f"reason_{name}"] == "") == bool(row[f"held_{name}"]), name
+    assert dut.settle_time_s() < row["sim_s"] <= dut.settle_time_s() + \
+        6 * scenario.hold_test.duration_s + 1e-9
 
 
 def _row(experiment, held, reason):
@@ -100,13 +123,20 @@ def test_the_table_counts_holds_per_direction_and_the_reasons_of_the_others():
 
 
 @pytest.mark.parametrize("argv, field", [
-    (["--mass-kg", "-5"], "hold_test.mass_kg"),
-    (["--trials", "0"], "--trials"),
+    (["--mass-kg", "-5"], "--mass-kg"),
+    (["--mass-kg", "5, squeeze_rad: 0.5"], "--mass-kg"),
+    (["--trials", "0"], "experiment.trials"),
     (["--scenario-name", "twoarm_drum", "box-sequence"], "EXPERIMENT"),
-    (["--scenario-name", "paper"], "--scenario-name"),
+    (["--scenario-name", "paper"], "robot"),
+    (["--scenario-text", "world: !Hydroelastic {}"], "world"),
+    (["--out", "FILE"], "--out"),
 ])
 def test_bad_input_exits_2_with_one_line_naming_the_field(argv, field, capsys, tmp_path):
-    assert hold.main([*argv, "--out", str(tmp_path / "out")]) == hold.EXIT_BAD_INPUT
+    (tmp_path / "FILE").write_text("")
+    argv = [str(tmp_path / "FILE") if a == "FILE" else a for a in argv]
+    if "--out" not in argv:
+        argv += ["--out", str(tmp_path / "out")]
+    assert hold.main(argv) == hold.EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert err.startswith(f"error: {field}:")

@@ -363,21 +363,28 @@ class HoldTester:
                           min_joint_limit_margin_rad=self._min_margin, sim_s=sim,
                           wall_s=time.perf_counter() - start, trace=traces)
 
-    def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
-        """The grasped state after settle_s of squeezing, object locked."""
-        plant, config = self._plant, self.scenario.hold_test
+    def _locked_grasp(self, robot_positions, X_WO):
+        """A context at the grasp's robot positions with the object at X_WO
+        (None: where the context puts it), unloaded and locked; its plant
+        context and the object's pose."""
+        plant = self._plant
         context = self.diagram.CreateDefaultContext()
         plant_context = plant.GetMyMutableContextFromRoot(context)
         plant.SetPositions(plant_context, self.scene.robot, np.asarray(robot_positions))
         if X_WO is not None:
             plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, self._object, X_WO)
         X_WO = plant.EvalBodyPoseInWorld(plant_context, self._object)
-        plant.get_desired_state_input_port(self.scene.robot).FixValue(
-            plant_context, self.hold_command(robot_command))
         self.load.set_load(self.load.GetMyMutableContextFromRoot(context),
                            direction=np.zeros(3))
         self._object.Lock(plant_context)
-        self._advance(context, config.settle_s, X_WO, stop_on_slip=False,
+        return context, plant_context, X_WO
+
+    def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
+        """The grasped state after settle_s of squeezing, object locked."""
+        context, plant_context, X_WO = self._locked_grasp(robot_positions, X_WO)
+        self._plant.get_desired_state_input_port(self.scene.robot).FixValue(
+            plant_context, self.hold_command(robot_command))
+        self._advance(context, self.scenario.hold_test.settle_s, X_WO, stop_on_slip=False,
                       trace=self._new_trace(traces, "settle", trace))
         return context, X_WO
 

@@ -39,9 +39,11 @@ class _Parser(argparse.ArgumentParser):
         raise InputError("arguments", "?", message)
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m drake_wbgrasp.twoarm",
-                     description="Runs a two-armed scenario's experiments (issue 26).")
+def scenario_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """A parser with the options that build and choose a two-armed run (the
+    scenario's layers, --trials, --probes, --seed, EXPERIMENT), read by
+    `load`; bad options raise InputError."""
+    parser = _Parser(prog=prog, description=description)
     parser.add_argument("experiment", nargs="*", help="the scenario's schedules to run "
                         "(default: all of them)")
     parser.add_argument("--scenario-name", default="twoarm_box",
@@ -51,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--trials", help="trials per experiment")
     parser.add_argument("--probes", help="probes per trial")
     parser.add_argument("--seed", help="random seed (>= 0)")
+    return parser
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = scenario_parser("python -m drake_wbgrasp.twoarm",
+                             "Runs a two-armed scenario's experiments (issue 26).")
     parser.add_argument("--workers", default="1", help="worker processes (default 1)")
     parser.add_argument("--out", default="results_twoarm", help="output folder")
     parser.add_argument("--record", metavar="DIR",
@@ -96,11 +104,12 @@ def load(args) -> tuple:
     from drake_wbgrasp.trial.diagram import check_schedules
 
     check_schedules(scenario)
-    if not str(args.workers).isdigit() or int(args.workers) < 1:
-        raise InputError("--workers", args.workers, "an integer >= 1")
-    if args.record is not None and Path(args.record).exists() \
-            and not Path(args.record).is_dir():
-        raise InputError("--record", args.record, "a folder (this is a file)")
+    workers = getattr(args, "workers", "1")
+    if not str(workers).isdigit() or int(workers) < 1:
+        raise InputError("--workers", workers, "an integer >= 1")
+    record = getattr(args, "record", None)
+    if record is not None and Path(record).exists() and not Path(record).is_dir():
+        raise InputError("--record", record, "a folder (this is a file)")
     return scenario, [n for n in names if n in chosen]
 
 

@@ -22,7 +22,8 @@ at 5 kg"):
     over contacts at a gap of up to 0.2 mm, which the discrete solver does
     not see as contact in its first step, so a squeeze applied as a step is
     carried out unopposed (0.04-0.05 rad in 10 ms, a fingertip 5.95 mm
-    deep: the failure first seen); the command advances at most
+    deep on drum-sequence trial 0; 5.86 mm before the trials were run
+    again on the exact box-cylinder reading); the command advances at most
     MAX_SQUEEZE_PER_STEP_RAD a time step, then holds settle_s;
   - a settle past the depth bound: the trial holds in no direction, with
     that reason; a direction past it under the load, or slipping: that
@@ -53,7 +54,11 @@ from drake_wbgrasp.trial.hold_test import DIRECTIONS, HoldFailure, HoldTester
 #: [ours] The squeeze's ramp: at most this much a time step on each closing
 #: joint, rad (0.2 mm at a 10 cm lever: the kinematic world's touch band).
 MAX_SQUEEZE_PER_STEP_RAD = 0.002
+#: The plant's gravity, m/s^2 (Drake's default field), for the table's weight.
+GRAVITY = 9.81
 DIRECTION_NAMES = tuple(name for name, _, _ in DIRECTIONS)
+#: The question's mass, kg (issue 26: "a heavier object, for example 5 kg").
+DEFAULT_MASS_KG = "5"
 EXIT_BAD_INPUT = 2
 
 
@@ -79,17 +84,9 @@ class RampedHoldTester(HoldTester):
     def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
         """The grasped state after the ramp and settle_s at the full squeeze,
         the object locked."""
-        plant, config = self._plant, self.scenario.hold_test
-        context = self.diagram.CreateDefaultContext()
-        plant_context = plant.GetMyMutableContextFromRoot(context)
-        plant.SetPositions(plant_context, self.scene.robot, np.asarray(robot_positions))
-        if X_WO is not None:
-            plant.SetFloatingBaseBodyPoseInWorldFrame(plant_context, self._object, X_WO)
-        X_WO = plant.EvalBodyPoseInWorld(plant_context, self._object)
-        self.load.set_load(self.load.GetMyMutableContextFromRoot(context),
-                           direction=np.zeros(3))
-        self._object.Lock(plant_context)
-        port = plant.get_desired_state_input_port(self.scene.robot)
+        config = self.scenario.hold_test
+        context, plant_context, X_WO = self._locked_grasp(robot_positions, X_WO)
+        port = self._plant.get_desired_state_input_port(self.scene.robot)
         samples = self._new_trace(traces, "settle", trace)
         steps, dt = self.ramp_steps(), self.scenario.plant_config.time_step
         for k in range(1, steps + 1):
@@ -152,6 +149,9 @@ class RampedHoldTester(HoldTester):
             row[f"reason_{name}"] = f"{failure} under the load"
             row[f"depth_{name}_m"] = self._max_penetration
             return 0.0
+        except (RuntimeError, ValueError) as error:  # Drake's: the solver, the inputs
+            row[f"reason_{name}"] = f"{type(error).__name__}: {error}".splitlines()[0]
+            return 0.0
         held = not watch.slipped
         row[f"held_{name}"] = int(held)
         row[f"translation_{name}_m"] = watch.translation
@@ -195,8 +195,10 @@ def hold_of_grasp(base_scenario, record: dict) -> dict:
 
 
 def run_holds(scenario, experiments: Sequence[str], trials: Sequence[int], *,
-              log=None) -> tuple[list, list]:
-    """(hold rows, grasp records) of every (experiment, trial), in order."""
+              log=None, done=None) -> tuple[list, list]:
+    """(hold rows, grasp records) of every (experiment, trial), in order;
+    `done(rows, grasps)` after each trial (the command writes its files
+    there, so that a run stopped part way keeps what it finished)."""
     import dataclasses
 
     from drake_wbgrasp.trial.twoarm_runner import TwoArmTrialRunner
@@ -214,6 +216,8 @@ def run_holds(scenario, experiments: Sequence[str], trials: Sequence[int], *,
             row["trial_wall_s"] = trial_wall
             rows.append(row)
             grasps.append(record)
+            if done is not None:
+                done(rows, grasps)
             if log is not None:
                 held = "".join("+" if row.get(f"held_{n}") else "." for n in DIRECTION_NAMES)
                 print(f"{experiment} trial {trial}: {held} {row.get('hold_reason', '')} "
@@ -256,7 +260,7 @@ def table_markdown(table: Sequence[dict], mass_kg: float) -> str:
     """The per-run table as Markdown."""
     head = ("| run | trials | " + " | ".join(f"{n.replace('_', ' ')}" for n in DIRECTION_NAMES)
             + " | all 6 | reasons of the non-holds (direction-trials) |")
-    lines = [f"Hold test at {mass_kg:g} kg (weight {mass_kg * 9.81:.1f} N), holds of trials "
+    lines = [f"Hold test at {mass_kg:g} kg (weight {mass_kg * GRAVITY:.2f} N), holds of trials "
              "per direction of the object's frame:", "", head,
              "|" + "---|" * (len(DIRECTION_NAMES) + 4)]
     for t in table:
@@ -267,9 +271,14 @@ def table_markdown(table: Sequence[dict], mass_kg: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write(out: Path, rows: Sequence[dict], grasps: Sequence[dict], mass_kg: float) -> str:
-    """Writes hold.csv, grasps.json and hold.md into `out`; returns the table."""
+def write(out: Path, rows: Sequence[dict], grasps: Sequence[dict], scenario) -> str:
+    """Writes hold.csv, grasps.json, hold.md and the resolved scenario.yaml
+    into `out`; returns the table."""
+    from drake_wbgrasp.scenario.schema import scenario_to_yaml
+
+    mass_kg = scenario.hold_test.mass_kg
     out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(scenario_to_yaml(scenario))
     columns = list(dict.fromkeys(key for row in rows for key in row))
     stream = io.StringIO()
     writer = csv.DictWriter(stream, fieldnames=columns, lineterminator="\n")
@@ -283,77 +292,69 @@ def write(out: Path, rows: Sequence[dict], grasps: Sequence[dict], mass_kg: floa
 
 
 def _parser() -> argparse.ArgumentParser:
-    from drake_wbgrasp.scenario.errors import InputError
+    """The two-arm command's options (the scenario's layers, --trials,
+    --probes, --seed, EXPERIMENT) and --mass-kg; --out is this command's."""
+    from drake_wbgrasp.twoarm import cli
 
-    class Parser(argparse.ArgumentParser):
-        def error(self, message: str):
-            raise InputError("arguments", "?", message)
-
-    parser = Parser(prog="python -m drake_wbgrasp.twoarm.hold",
-                    description="The hold test of a two-armed scenario's final grasps.")
-    parser.add_argument("experiment", nargs="*", help="the scenario's schedules (default all)")
-    parser.add_argument("--scenario-name", default="twoarm_box")
-    parser.add_argument("--scenario-text", metavar="YAML", help="inline scenario YAML")
-    parser.add_argument("--trials", default=None,
-                        help="trials per experiment, the first N (default the scenario's)")
-    parser.add_argument("--mass-kg", default="5.0", help="the object's mass, kg (default 5)")
+    parser = cli.scenario_parser(
+        "python -m drake_wbgrasp.twoarm.hold",
+        "The physics hold test of a two-armed scenario's final grasps: each trial run "
+        "again, its grasp held against the weight in 6 directions. Exit status 0 every "
+        "trial and settle ran; 1 some failed (recorded with their reasons); 2 bad input.")
+    parser.add_argument("--mass-kg", default=None,
+                        help="the object's mass, kg (default 5, over the scenario's "
+                             "hold_test.mass_kg)")
     parser.add_argument("--out", default="results_twoarm_hold", help="output folder")
     return parser
 
 
 def load(argv: Sequence[str] | None) -> tuple:
-    """(scenario, experiments, trials, out) of the command line, checked.
+    """(scenario, experiments, trials, out) of the command line, checked as
+    the two-arm command checks it (`twoarm.cli.load`), with the mass.
 
     Raises:
         InputError: bad input, naming the field.
     """
+    import dataclasses
+
     from drake_wbgrasp.scenario.errors import InputError
-    from drake_wbgrasp.scenario.schema import (
-        named_scenario,
-        scenario_from_layers,
-        validate_scenario,
-    )
-    from drake_wbgrasp.scenario.world import Kinematic
-    from drake_wbgrasp.scenario.yaml_layers import YamlLayer
+    from drake_wbgrasp.twoarm import cli
 
     args = _parser().parse_args(argv)
-    layers = [named_scenario(args.scenario_name)]
-    if args.scenario_text:
-        layers.append(YamlLayer(label="--scenario-text", option="--scenario-text",
-                                text=args.scenario_text))
-    layers.append(YamlLayer(label="--mass-kg", option="--mass-kg",
-                            text=f"hold_test: {{mass_kg: {args.mass_kg}}}"))
-    scenario = validate_scenario(scenario_from_layers(layers), experiments=())
-    if not isinstance(scenario.world, Kinematic) or not scenario.schedules:
-        raise InputError("--scenario-name", args.scenario_name,
-                         "a two-armed scenario of the kinematic world with schedules")
-    names = [s.name for s in scenario.schedules]
-    for name in args.experiment:
-        if name not in names:
-            raise InputError("EXPERIMENT", name, "one of " + ", ".join(names))
-    trials = scenario.experiment.trials if args.trials is None else args.trials
-    if not str(trials).isdigit() or int(trials) < 1:
-        raise InputError("--trials", trials, "an integer >= 1")
-    chosen = [n for n in names if n in args.experiment] if args.experiment else names
-    return scenario, chosen, range(int(trials)), Path(args.out)
+    scenario, experiments = cli.load(args)
+    text = DEFAULT_MASS_KG if args.mass_kg is None else args.mass_kg
+    try:
+        mass = float(text)
+    except ValueError:
+        raise InputError("--mass-kg", text, "a number of kg > 0") from None
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise InputError("--mass-kg", text, "a number of kg > 0")
+    scenario = dataclasses.replace(scenario, hold_test=dataclasses.replace(
+        scenario.hold_test, mass_kg=mass))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", args.out, "a folder (this is a file)")
+    return scenario, experiments, range(scenario.experiment.trials), out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parses the command line and runs; returns the exit status."""
+    """Parses the command line and runs; returns the exit status (1 when a
+    trial or a settle failed: every row says why)."""
     from drake_wbgrasp.scenario.errors import InputError
 
     try:
         scenario, experiments, trials, out = load(argv)
-    except (InputError, ValueError) as error:
-        line = error.line() if isinstance(error, InputError) else f"error: {error}"
-        print(" ".join(line.split()), file=sys.stderr)
+    except InputError as error:
+        print(error.line(), file=sys.stderr)
         return EXIT_BAD_INPUT
     start = time.perf_counter()
-    rows, grasps = run_holds(scenario, experiments, trials, log=sys.stderr)
-    text = write(out, rows, grasps, scenario.hold_test.mass_kg)
-    print(text + f"\n{len(rows)} trials, {time.perf_counter() - start:.0f} s wall; "
-          f"see {out}/hold.csv")
-    return 0
+    rows, grasps = run_holds(scenario, experiments, trials, log=sys.stderr,
+                             done=lambda rows, grasps: write(out, rows, grasps, scenario))
+    text = write(out, rows, grasps, scenario)
+    failed = sum(row.get("hold_status") != "ok" for row in rows)
+    print(text + f"\n{len(rows)} trials ({failed} failed), "
+          f"{time.perf_counter() - start:.0f} s wall; see {out}/hold.csv")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
