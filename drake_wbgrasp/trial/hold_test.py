@@ -11,7 +11,8 @@ plus a squeeze (`HoldTestConfig.squeeze_rad` on each closing joint, along
 its closing direction), the arm keeps its command.
 
 [ours] The test, per trial (`HoldTester.run`):
-  1. Settle: the squeeze is applied for settle_s with the object locked in
+  1. Settle: the squeeze is applied (at once, or ramped: `squeeze_ramp`)
+     and held for settle_s with the object locked in
      place (`RigidBody.Lock`), so that the fingers reach their squeezed
      contact without knocking the object.
   2. Hold: from that same settled state, for each of the 6 directions
@@ -246,10 +247,17 @@ class HoldTester:
             and max_penetration).
         meshcat: if given, a MeshcatVisualizer for `replay`, which publishes
             its frames itself (the runs do not publish: a period of 1e6 s).
+        squeeze_ramp: None, the settle's squeeze applied at once (a grasp
+            handed over in contact); else at most this much a time step on
+            each closing joint, rad, then held for settle_s (a grasp handed
+            over a hair off the object, which the solver's first step would
+            not see: `twoarm.hold`).
     """
 
-    def __init__(self, scenario: Scenario, *, meshcat=None):
+    def __init__(self, scenario: Scenario, *, meshcat=None,
+                 squeeze_ramp: float | None = None):
         self.scenario = scenario
+        self.squeeze_ramp = squeeze_ramp
         builder = DiagramBuilder()
         self.scene = scene = add_scene(builder, scenario, floating_object=True,
                                        **scene_kwargs(scenario))
@@ -292,11 +300,26 @@ class HoldTester:
         """The desired state (2 x actuated) the hand keeps: the command's
         positions plus squeeze_rad on each closing joint along its closing
         direction, within the joint limits; velocities 0."""
+        return self.ramped_command(robot_command, 1.0)
+
+    def ramped_command(self, robot_command: np.ndarray, fraction: float) -> np.ndarray:
+        """`hold_command` with `fraction` of the squeeze."""
         n = len(self.closing_direction)
         q = np.asarray(robot_command, dtype=float)[:n]
-        q = q + self.scenario.hold_test.squeeze_rad * self.closing_direction
+        q = q + fraction * self.scenario.hold_test.squeeze_rad * self.closing_direction
         return np.concatenate([np.clip(q, self._actuated_lower, self._actuated_upper),
                                np.zeros(n)])
+
+    def ramp_steps(self) -> int:
+        """Time steps of the squeeze's ramp (0: applied at once)."""
+        if self.squeeze_ramp is None:
+            return 0
+        return max(1, math.ceil(self.scenario.hold_test.squeeze_rad / self.squeeze_ramp - 1e-9))
+
+    def settle_time_s(self) -> float:
+        """Simulated time of the settle, s: the ramp's steps, then settle_s."""
+        return self.ramp_steps() * self.scenario.plant_config.time_step \
+            + self.scenario.hold_test.settle_s
 
     def _check_physics(self, root_context, plant_context) -> str:
         """"" or why the state breaks a physics check; tracks the worst."""
@@ -348,7 +371,7 @@ class HoldTester:
         status, message, sim = "ok", "", 0.0
         try:
             settled, X_WO = self._settle(robot_positions, robot_command, X_WO, traces, trace)
-            sim += self.scenario.hold_test.settle_s
+            sim += self.settle_time_s()
             for result, (name, axis, sign) in zip(results, DIRECTIONS):
                 if name in wanted:
                     direction = sign * X_WO.rotation().col(axis)
@@ -380,12 +403,18 @@ class HoldTester:
         return context, plant_context, X_WO
 
     def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
-        """The grasped state after settle_s of squeezing, object locked."""
+        """The grasped state after the squeeze (ramped if `squeeze_ramp`)
+        and settle_s at the full squeeze, object locked."""
         context, plant_context, X_WO = self._locked_grasp(robot_positions, X_WO)
-        self._plant.get_desired_state_input_port(self.scene.robot).FixValue(
-            plant_context, self.hold_command(robot_command))
+        port = self._plant.get_desired_state_input_port(self.scene.robot)
+        samples = self._new_trace(traces, "settle", trace)
+        steps, dt = self.ramp_steps(), self.scenario.plant_config.time_step
+        for k in range(1, steps + 1):
+            port.FixValue(plant_context, self.ramped_command(robot_command, k / steps))
+            self._advance(context, dt, X_WO, stop_on_slip=False, trace=samples)
+        port.FixValue(plant_context, self.hold_command(robot_command))
         self._advance(context, self.scenario.hold_test.settle_s, X_WO, stop_on_slip=False,
-                      trace=self._new_trace(traces, "settle", trace))
+                      trace=samples)
         return context, X_WO
 
     def _direction(self, result: DirectionResult, settled, X_WO, direction, slip: bool,

@@ -46,6 +46,11 @@ class TrialRunner:
         self.last_simulator = None
         self._hold_tester = None
 
+    def forget_diagrams(self) -> None:
+        """Drops the diagrams built so far (a scenario whose object moves
+        between trials builds them again)."""
+        self._diagrams = {}
+
     def diagram(self, experiment: str) -> GraspDiagram:
         if experiment not in self._diagrams:
             self._diagrams[experiment] = build_grasp_diagram(

@@ -33,7 +33,7 @@ class TwoArmTrialRunner(TrialRunner):
         """The trial's start; also moves the object there (a new diagram)."""
         initial = sample_twoarm_condition(self.base_scenario, trial)
         self.scenario = trial_scenario(self.base_scenario, initial)
-        self._diagrams = {}
+        self.forget_diagrams()
         self._hold_tester = None  # its free object starts where the trial's is
         return initial
 

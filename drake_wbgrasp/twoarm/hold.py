@@ -63,42 +63,12 @@ EXIT_BAD_INPUT = 2
 
 
 class RampedHoldTester(HoldTester):
-    """`HoldTester` whose settle ramps the squeeze and whose directions are
-    tested one by one, a physics check in one ending that one alone
-    (`hold`)."""
+    """`HoldTester` whose settle ramps the squeeze (MAX_SQUEEZE_PER_STEP_RAD)
+    and whose directions are tested one by one, a physics check in one
+    ending that one alone (`hold`)."""
 
-    def ramp_steps(self) -> int:
-        """How many time steps the squeeze's ramp takes."""
-        squeeze = self.scenario.hold_test.squeeze_rad
-        return max(1, math.ceil(squeeze / MAX_SQUEEZE_PER_STEP_RAD - 1e-9))
-
-    def ramped_command(self, robot_command: np.ndarray, fraction: float) -> np.ndarray:
-        """The desired state with `fraction` of the squeeze (`hold_command`'s
-        at 1)."""
-        n = len(self.closing_direction)
-        q = np.asarray(robot_command, dtype=float)[:n]
-        q = q + fraction * self.scenario.hold_test.squeeze_rad * self.closing_direction
-        return np.concatenate([np.clip(q, self._actuated_lower, self._actuated_upper),
-                               np.zeros(n)])
-
-    def _settle(self, robot_positions, robot_command, X_WO, traces, trace):
-        """The grasped state after the ramp and settle_s at the full squeeze,
-        the object locked."""
-        config = self.scenario.hold_test
-        context, plant_context, X_WO = self._locked_grasp(robot_positions, X_WO)
-        port = self._plant.get_desired_state_input_port(self.scene.robot)
-        samples = self._new_trace(traces, "settle", trace)
-        steps, dt = self.ramp_steps(), self.scenario.plant_config.time_step
-        for k in range(1, steps + 1):
-            port.FixValue(plant_context, self.ramped_command(robot_command, k / steps))
-            self._advance(context, dt, X_WO, stop_on_slip=False, trace=samples)
-        self._advance(context, config.settle_s, X_WO, stop_on_slip=False, trace=samples)
-        return context, X_WO
-
-    def settle_time_s(self) -> float:
-        """Simulated time of the settle, s."""
-        return self.ramp_steps() * self.scenario.plant_config.time_step \
-            + self.scenario.hold_test.settle_s
+    def __init__(self, scenario, **options):
+        super().__init__(scenario, squeeze_ramp=MAX_SQUEEZE_PER_STEP_RAD, **options)
 
     def hold(self, robot_positions, robot_command, *, X_WO=None) -> dict:
         """The 6 directions' holds of one grasp (no slip ramp); never raises.

@@ -143,6 +143,11 @@ class VisualizedTrialRunner(TrialRunner):
         self._visualized: dict[str, GraspDiagram] = {}
         look_at_grasp(meshcat, scenario)
 
+    def forget_diagrams(self) -> None:
+        """Drops the visualized diagrams too."""
+        super().forget_diagrams()
+        self._visualized = {}
+
     def diagram(self, experiment: str) -> GraspDiagram:
         """The experiment's visualized diagram, built once."""
         if experiment not in self._visualized:

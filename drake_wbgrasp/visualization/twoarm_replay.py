@@ -97,10 +97,9 @@ class VisualizedTwoArmTrialRunner(VisualizedTrialRunner, TwoArmTrialRunner):
         point_twoarm_camera(self.meshcat, scenario)
 
     def initial_condition(self, trial: int) -> dict:
-        """The trial's start (TwoArmTrialRunner's); its visualized
-        diagrams are built again, the camera pointed at its object."""
+        """The trial's start (TwoArmTrialRunner's, which forgets the
+        diagrams: the visualized ones too), the camera pointed at its object."""
         initial = super().initial_condition(trial)
-        self._visualized = {}
         point_twoarm_camera(self.meshcat, self.scenario)
         return initial
 
