@@ -61,8 +61,7 @@ def _runs(world: str):
     suite's time), which proves the same cells in the second world."""
     return [pytest.param(path, world, id=f"{path.stem}-{world}",
                          marks=() if _default_world(path) == world else pytest.mark.bench)
-            for path in NOTEBOOKS
-            if not (path.name.startswith("06_") and world == "hydroelastic")]
+            for path in NOTEBOOKS]
 
 
 def test_the_default_world_is_the_notebooks_own():

@@ -133,11 +133,11 @@ def test_thumb_fingers_freeze_the_arms_but_not_the_wrists():
     ("schedules: [{name: s, spaces: [nothing]}]", "schedules[0].spaces"),
     ("schedules: [{name: s, spaces: [palms, fingers_left], stage_ends: [3, 5]}]",
      "schedules[0].stage_ends"),
-    ("world: !Hydroelastic {}", "world"),
+    ("world: !Rigid {}", "world"),
 ])
 def test_bad_two_armed_input_exits_2_with_one_line(text, field, tmp_path, capsys):
     """A region no model has, a space with one virtual finger, a schedule of an
-    unknown space or with the wrong number of switches, the physics world:
+    unknown space or with the wrong number of switches, a world no one has:
     exit 2, one line naming the field, nothing written."""
     out = tmp_path / "out"
     status = main(["--scenario-name", "twoarm_box", "--scenario-text", text,

@@ -25,6 +25,7 @@ from drake_wbgrasp.controller.hand_model import (  # noqa: F401  (re-exported)
 from drake_wbgrasp.controller.phases import Phases, Tick
 from drake_wbgrasp.controller.probe import ControllerState, Mode
 from drake_wbgrasp.controller.speed_laws import SpeedLaws
+from drake_wbgrasp.controller.twoarm_phases import TwoArmPhases
 from drake_wbgrasp.grasp.opposition import OppositionSpace
 from drake_wbgrasp.scenario.schema import ControllerConfig
 from drake_wbgrasp.station.kinematics import ActuatedKinematics
@@ -55,11 +56,16 @@ class GraspController(LeafSystem):
         one abstract `ControllerState` (mode, commands, targets, counters,
         the search); discrete: the desired state and the probe count (the
         outputs read at every tick, as state output ports).
+
+    With `sides` (a robot with two hands: one `HandDescription` view per
+    hand, `robot_description.describe_sides`), the phases are
+    `twoarm_phases.TwoArmPhases`: both hands re-acquire at once, each on its
+    own view.
     """
 
     def __init__(self, *, kinematics: ActuatedKinematics, hand: HandDescription,
                  spaces: list[OppositionSpace], config: ControllerConfig,
-                 probes: int, initial_command: np.ndarray):
+                 probes: int, initial_command: np.ndarray, sides: tuple | None = None):
         super().__init__()
         self.hk = HandKinematics(kinematics, hand, damping=config.damping,
                                  period=config.period)
@@ -69,8 +75,13 @@ class GraspController(LeafSystem):
                                 kinematics.upper - config.joint_limit_margin)
         self.laws = SpeedLaws(self.hk, config, open_preshape)
         self.hk.set_hand_levers(open_preshape)
-        self.phases = Phases(self.hk, self.laws, config=config, spaces=spaces, probes=probes,
-                             moment_length=moment_length)
+        if sides:
+            self.phases = TwoArmPhases(self.hk, self.laws, sides=sides, preshape=open_preshape,
+                                       config=config, spaces=spaces, probes=probes,
+                                       moment_length=moment_length)
+        else:
+            self.phases = Phases(self.hk, self.laws, config=config, spaces=spaces,
+                                 probes=probes, moment_length=moment_length)
         preshape = np.clip(initial_command, self.phases.lower, self.phases.upper)
         self._config = config
         self._kin = kinematics

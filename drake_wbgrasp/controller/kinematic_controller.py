@@ -23,6 +23,7 @@ from drake_wbgrasp.controller.hand_model import HandDescription, HandKinematics
 from drake_wbgrasp.controller.kinematic_motions import KinematicMotions
 from drake_wbgrasp.controller.kinematic_probe import KinematicProbe, KinematicState
 from drake_wbgrasp.controller.probe import Mode
+from drake_wbgrasp.controller.robot_description import own_regions
 from drake_wbgrasp.controller.twoarm_probe import TwoArmProbe
 from drake_wbgrasp.grasp.opposition import OppositionSpace
 from drake_wbgrasp.station.kinematics import ActuatedKinematics
@@ -65,7 +66,7 @@ class KinematicGraspController(LeafSystem):
         if sides:
             side_motions = tuple(KinematicMotions(
                 HandKinematics(kinematics, side, damping=config.damping, period=config.period),
-                oracle, config=config, world=world, own=_own_regions(side))
+                oracle, config=config, world=world, own=own_regions(side))
                 for side in sides)
             self.probe = TwoArmProbe(self.motions, side_motions, spaces=spaces, config=config,
                                      probes=probes, moment_length=moment_length)
@@ -131,9 +132,3 @@ class KinematicGraspController(LeafSystem):
         # the logger, updating with it, still records the last probe.
         return EventStatus.Succeeded()
 
-
-def _own_regions(side: HandDescription) -> np.ndarray:
-    """(R,) the regions a hand's view moves: those some joint of its own
-    (arm or closing hand joint) moves."""
-    own_joints = side.arm_mask | (side.closing_direction != 0)
-    return side.joint_region_mask[own_joints].any(axis=0)

@@ -11,9 +11,6 @@ they run without a diagram. Sensing, scoring and the search's decision are in
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
-
 import numpy as np
 
 from drake_wbgrasp.controller import motion_end, sensing
@@ -21,6 +18,7 @@ from drake_wbgrasp.controller.hand_model import HandKinematics, RateStep
 from drake_wbgrasp.controller.probe import (
     ControllerState,
     Mode,
+    Tick,
     executed_length,
     palm_approach_done,
 )
@@ -60,46 +58,6 @@ GUARD_FORCE = 5.0
 # normal, m: a light preload of a few newtons with the arm's stiffness, so
 # that the pads stay in touch while the fingers' reactions push on the hand.
 PALM_PRESS = 0.0005
-
-
-@dataclasses.dataclass
-class Tick:
-    """One controller tick's inputs.
-
-    Attributes:
-        time: sim time, s.
-        q: the robot's measured generalized positions (plant order), rad.
-        measured: the measured actuated positions, rad.
-        force: (R,) contact force on each tactile region, N.
-        touching: (R,) force above the light-contact threshold.
-        space_index: the sequencer's active opposition space.
-        contacts: returns ((R, 3) positions, (R, 3) normals) of the tactile
-            regions (evaluated only when a phase needs them; the normals
-            visit the contact surfaces' faces).
-        positions_only: returns (R, 3) positions alone (cheap).
-    """
-
-    time: float
-    q: np.ndarray
-    measured: np.ndarray
-    force: np.ndarray
-    touching: np.ndarray
-    space_index: int
-    contacts: Callable[[], tuple[np.ndarray, np.ndarray]]
-    positions_only: Callable[[], np.ndarray] | None = None
-
-    def positions(self) -> tuple[np.ndarray, None]:
-        """The regions' contact positions, (R, 3), m, without the normals."""
-        if self.positions_only is None:
-            return self.contacts()[0], None
-        return self.positions_only(), None
-
-    @property
-    def felt(self) -> np.ndarray:
-        """(R,) regions with any contact force: the closing guard trips on
-        these, not only on light contact (a phalanx's box corner 1.4 mm into
-        the object can bear less than the light-contact threshold)."""
-        return self.force > 0.0
 
 
 class Phases:
@@ -165,6 +123,24 @@ class Phases:
         if space.move_hand:
             mask |= ~self.hand.arm_mask
         return mask
+
+    def moves_hand(self, space) -> bool:
+        """Whether the space's displacement moves the hand's joints."""
+        return bool(space.move_hand)
+
+    def lift_targets(self) -> tuple:
+        """The lift's resolved-rate targets: the palm's three points backed
+        off lift_distance along its normal (scratch configuration)."""
+        return self.hk.palm_targets(-self.config.lift_distance * self.hk.palm_normal_world())
+
+    def hold_targets(self) -> tuple:
+        """Targets that hold the palm where it is (scratch configuration)."""
+        return self.hk.palm_targets(np.zeros(3))
+
+    def pads_world(self) -> np.ndarray:
+        """(2, 3) the palm pads' points in the world (scratch configuration)."""
+        X_WP = self.hk.palm_pose()
+        return np.array([X_WP.multiply(p) for p in self.hand.palm_pad_points])
 
     def palm_gap(self, pads_sensed: np.ndarray) -> float:
         """How far (m) the palm pads now are behind where they sensed, along
@@ -391,7 +367,7 @@ class Phases:
         # wait for the hand to open: it starts once the palm has lifted and
         # nothing touches, and the hand opens on during it.
         space = self.spaces[s.space_index]
-        clear = not space.move_hand and not tick.touching.any()
+        clear = not self.moves_hand(space) and not tick.touching.any()
         if ((hand_done or clear) and worst < config.lift_tolerance) \
                 or tick.time - s.phase_start >= config.max_phase_time:
             return self.sensing.after_lift(tick, s.evolve(qa_command=qa))
@@ -461,7 +437,7 @@ class Phases:
         tolerance = motion_end.displacement_tolerance(s.targets, config)
         stalled, progress = self._stalled(tick, s, step, mask, tolerance)
         hand_done = True
-        if not space.move_hand:
+        if not self.moves_hand(space):
             # The hand goes on opening (see `lift`); the displacement ends
             # once it is open too.
             qa, hand_done = self.laws.open_step(s, qa)

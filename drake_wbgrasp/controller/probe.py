@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+from collections.abc import Callable
 
 import numpy as np
 
@@ -28,6 +29,7 @@ class Mode(enum.IntEnum):
     DISPLACE = 3  # resolved-rate motion of the moving contacts by delta x
     DONE = 4  # all probes taken
     RETURN_TO_BEST = 5  # the palm and hand go back to the best grasp's lift
+    HUG = 6  # a two-armed robot's arm closes its forearm toward its midline
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +165,8 @@ class ControllerState:
             sequencer may have moved on to the next probe's).
         executed_length: how far the last displacement since sensing
             carried its point asked to move most (`executed_length`), m.
+        sides: a two-handed robot's re-acquisition: each hand's own state
+            (`twoarm_phases.TwoArmPhases`; empty otherwise).
     """
 
     mode: Mode
@@ -195,6 +199,7 @@ class ControllerState:
     reacquiring: bool = False
     space_index: int = 0
     executed_length: float = 0.0
+    sides: tuple = ()
 
     def __deepcopy__(self, memo):
         # Immutable by construction (arrays are never written in place), so
@@ -263,3 +268,43 @@ def executed_length(targets, p_WQ_end) -> float:
             length = float((np.asarray(end) - target.p_WQ_start) @ commanded / size) \
                 if size > 0.0 else 0.0
     return length
+
+
+@dataclasses.dataclass
+class Tick:
+    """One controller tick's inputs.
+
+    Attributes:
+        time: sim time, s.
+        q: the robot's measured generalized positions (plant order), rad.
+        measured: the measured actuated positions, rad.
+        force: (R,) contact force on each tactile region, N.
+        touching: (R,) force above the light-contact threshold.
+        space_index: the sequencer's active opposition space.
+        contacts: returns ((R, 3) positions, (R, 3) normals) of the tactile
+            regions (evaluated only when a phase needs them; the normals
+            visit the contact surfaces' faces).
+        positions_only: returns (R, 3) positions alone (cheap).
+    """
+
+    time: float
+    q: np.ndarray
+    measured: np.ndarray
+    force: np.ndarray
+    touching: np.ndarray
+    space_index: int
+    contacts: Callable[[], tuple[np.ndarray, np.ndarray]]
+    positions_only: Callable[[], np.ndarray] | None = None
+
+    def positions(self) -> tuple[np.ndarray, None]:
+        """The regions' contact positions, (R, 3), m, without the normals."""
+        if self.positions_only is None:
+            return self.contacts()[0], None
+        return self.positions_only(), None
+
+    @property
+    def felt(self) -> np.ndarray:
+        """(R,) regions with any contact force: the closing guard trips on
+        these, not only on light contact (a phalanx's box corner 1.4 mm into
+        the object can bear less than the light-contact threshold)."""
+        return self.force > 0.0

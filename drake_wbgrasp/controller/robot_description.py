@@ -115,3 +115,10 @@ def describe_sides(scene: Scene, kinematics: ActuatedKinematics,
                                        full.closing_direction, 0.0),
             digits=tuple(d for d in full.digits if d[1] in tips)))
     return tuple(views)
+
+
+def own_regions(side: HandDescription) -> np.ndarray:
+    """(R,) the regions a hand's view (`describe_sides`) moves: those some
+    joint of its own (arm or closing hand joint) moves."""
+    own_joints = side.arm_mask | (side.closing_direction != 0)
+    return side.joint_region_mask[own_joints].any(axis=0)

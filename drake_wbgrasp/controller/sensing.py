@@ -199,17 +199,15 @@ class Sensing:
         points); the closing joints open by finger_lift; where the pads and
         every tactile corner were at sensing (measured configuration)."""
         ph, hand, config = self.ph, self.ph.hand, self.ph.config
-        X_WP = ph.hk.palm_pose()
-        back = -config.lift_distance * ph.hk.palm_normal_world()
         lift_goal = np.where(
             hand.closing_direction != 0,
             np.clip(s.qa_command - hand.closing_direction * config.finger_lift,
                     ph.open_lower, ph.open_upper),
             s.qa_command)
         return dict(
-            targets=ph.hk.palm_targets(back), lift_goal=lift_goal,
+            targets=ph.lift_targets(), lift_goal=lift_goal,
             lift_opening=s.qa_command - lift_goal, return_opening=s.qa_command - lift_goal,
-            pads_sensed=np.array([X_WP.multiply(p) for p in hand.palm_pad_points]),
+            pads_sensed=ph.pads_world(),
             corners_sensed=ph.hk.corners_world(), qa_command=s.qa_command)
 
     def after_lift(self, tick, s: ControllerState) -> ControllerState:
@@ -230,7 +228,7 @@ class Sensing:
         if s.decision == Decision.BACKTRACK.value and best is not None \
                 and best.q_lift is not None:
             hk.set_configuration(best.q_lift)
-            targets = hk.palm_targets(np.zeros(3))
+            targets = ph.hold_targets()
             after_return = tuple(
                 MotionTarget(name, body, p_BQ, hk.point_world(body, p_BQ) + search.scale * delta,
                              hk.point_world(body, p_BQ))

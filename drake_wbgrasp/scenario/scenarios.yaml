@@ -83,7 +83,7 @@ twoarm_box:
      right_middle_distal, right_ring_distal, right_little_distal,
      left_palm_thumb_base, left_palm_finger_base, left_thumb_distal, left_index_distal,
      left_middle_distal, left_ring_distal, left_little_distal]
-  schedules:
+  schedules: &box_schedules
     - {name: box-sequence, spaces: [palms, thumb_fingers_right, thumb_fingers_left,
                                     fingers_right, fingers_left]}
     - {name: box-palms, spaces: [palms]}
@@ -104,14 +104,44 @@ twoarm_drum:
   object: !Cylinder {radius: 0.135, length: 0.30, position: [0.2651, 0.0, 0.24],
                      rpy_deg: [0.0, 0.0, 0.0]}
   opposition_spaces: *twoarm_spaces
-  metric_regions:
+  metric_regions: &drum_regions
     [chest, right_forearm_sleeve, left_forearm_sleeve,
      right_palm_thumb_base, right_palm_finger_base, right_thumb_distal, right_index_distal,
      right_middle_distal, right_ring_distal, right_little_distal,
      left_palm_thumb_base, left_palm_finger_base, left_thumb_distal, left_index_distal,
      left_middle_distal, left_ring_distal, left_little_distal]
-  schedules:
+  schedules: &drum_schedules
     - {name: drum-sequence, spaces: [arms_chest, palms, thumb_fingers_right,
                                      thumb_fingers_left]}
     - {name: drum-no-proximal, spaces: [palms, thumb_fingers_right, thumb_fingers_left]}
+  experiment: {trials: 20, probes: 40}
+
+# The same two experiments on physics (issue 26): the two-armed controller
+# through the hydroelastic plant (`controller.twoarm_phases`).
+#   python -m drake_wbgrasp.twoarm --scenario-name twoarm_box_hydroelastic --workers 2
+twoarm_box_hydroelastic:
+  world: !Hydroelastic {}
+  robot: !UpperBody {}
+  object: !Box {size: [0.20, 0.30, 0.20], position: [0.28, 0.0, 0.25], rpy_deg: [0.0, 0.0, 0.0]}
+  opposition_spaces: *twoarm_spaces
+  metric_regions: *twoarm_hands
+  schedules: *box_schedules
+  experiment: {trials: 20, probes: 40}
+
+# On physics "held against the chest" is a contact: the drum's side 92.5 um
+# inside the chest pad's surface (x 0.264907469 where the kinematic world's
+# 0.1 mm gap is 0.2651), where the chest's contact force, read at rest from
+# the contact surface (`tactile.static_contact_readings`), is 1.0 N: the
+# force the kinematic world gives every touching region. The cylinder's
+# rigid mesh is a prism inscribed in the circle: the chest first touches at
+# 92.2 um, and the force then rises about 3 N per um (docs/twoarm.md).
+twoarm_drum_hydroelastic:
+  world: !Hydroelastic {}
+  robot: !UpperBody {object_offset_max: [0.0, 0.02, 0.02], object_yaw_deg_max: 0.0,
+                     start_wrist_rear: false}
+  object: !Cylinder {radius: 0.135, length: 0.30, position: [0.264907469, 0.0, 0.24],
+                     rpy_deg: [0.0, 0.0, 0.0]}
+  opposition_spaces: *twoarm_spaces
+  metric_regions: *drum_regions
+  schedules: *drum_schedules
   experiment: {trials: 20, probes: 40}

@@ -15,7 +15,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_wbgrasp.station.interface import Station
 from drake_wbgrasp.station.robots import scene_kwargs
 from drake_wbgrasp.station.scene import add_scene
-from drake_wbgrasp.station.tactile import TactileSensor
+from drake_wbgrasp.station.tactile import TactileSensor, static_contact_readings
 
 #: The world's name in reports.
 NAME = "hydroelastic"
@@ -43,4 +43,20 @@ def make_hydroelastic_station(scenario) -> Station:
     builder.ExportOutput(scene.scene_graph.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name("station")
+    _read_static_contacts(diagram, scene, sensor)
     return Station(diagram=diagram, scene=scene, world=NAME, sensor=sensor)
+
+
+def _read_static_contacts(diagram, scene, sensor) -> None:
+    """Gives the sensor the contacts the solver cannot report: a region on a
+    body fixed to the world (a torso's chest) against the welded object
+    (`tactile.static_contact_readings`), read once at the object's pose."""
+    plant = scene.plant
+    if not any(plant.IsAnchored(plant.GetBodyByName(body))
+               for body in scene.region_body.values()):
+        return
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    sensor.set_static_contacts(static_contact_readings(
+        plant, plant_context, query, scene.region_geometry, scene.object_geometry))

@@ -190,6 +190,12 @@ def populate_scene(plant: MultibodyPlant, scene_graph, scenario: Scenario, *,
     # paper's contacts are robot-object only).
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
+    # The plant filters contact between bodies welded together; the welded
+    # object and a tactile region on a body fixed to the world (a torso's
+    # chest) are welded together through the world, yet a chest feels an
+    # object held against it (`tactile.static_contact_readings`).
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().AllowBetween(
+        GeometrySet(object_id), GeometrySet(list(region_geometry.values()))))
     return Scene(plant=plant, scene_graph=scene_graph, robot=robot,
                  object_body_name=object_body, object_geometry=object_id,
                  region_geometry=region_geometry,

@@ -65,6 +65,9 @@ class TactileSensor(LeafSystem):
     def __init__(self, region_names, region_geometry: dict, robot_geometries=()):
         super().__init__()
         self.region_names = list(region_names)
+        # Contacts between bodies that cannot move (`set_static_contacts`):
+        # (region index, force N, area m^2, area * centroid, area * normal).
+        self._static: tuple = ()
         self._index_of_geometry = {region_geometry[name]: i
                                    for i, name in enumerate(self.region_names)}
         self._robot_geometries = set(robot_geometries)
@@ -83,6 +86,24 @@ class TactileSensor(LeafSystem):
         self.DeclareVectorOutputPort("position", 3 * n, self._calc_position)
         self.DeclareVectorOutputPort("normal", 3 * n, self._calc_normal)
         self.DeclareVectorOutputPort("untracked_contacts", 1, self._calc_untracked)
+
+    def set_static_contacts(self, contacts) -> None:
+        """Readings the plant's contact results cannot give, added to every
+        output: contacts between two bodies neither of which can move (a
+        welded object held against a chest fixed to the world). The solver
+        has no velocity to constrain there, so it reports no force; the pair
+        is at rest for the whole trial, so its reading is a constant,
+        measured once from its contact surface (`static_contact_readings`).
+        Set before any context is used.
+
+        Args:
+            contacts: (region name, force N, area m^2, centroid (3,), unit
+                normal (3,) robot into object) per static contact.
+        """
+        self._static = tuple(
+            (self.region_names.index(name), float(force), float(area),
+             area * np.asarray(centroid, dtype=float), area * np.asarray(normal, dtype=float))
+            for name, force, area, centroid, normal in contacts)
 
     def _calc_summary(self, context, value: AbstractValue) -> None:
         # Plain Python lists in the loop: indexing numpy arrays element by
@@ -118,6 +139,9 @@ class TactileSensor(LeafSystem):
             surfaces[index] += 1
             force[index] += math.sqrt(fx * fx + fy * fy + fz * fz)
             members.append((index, sign, k))
+        for index, static_force, *_ in self._static:
+            surfaces[index] += 1
+            force[index] += static_force
         for k in range(results.num_point_pair_contacts()):
             pair = results.point_pair_contact_info(k).point_pair()
             if (pair.id_A in robot and pair.id_A not in tracked) or (
@@ -145,6 +169,9 @@ class TactileSensor(LeafSystem):
             a = surface.total_area()
             weighted[index] += a * surface.centroid()
             area[index] += a
+        for index, _, a, a_centroid, _ in self._static:
+            weighted[index] += a_centroid
+            area[index] += a
         touching = area > 0
         weighted[touching] /= area[touching, None]
         output.SetFromVector(weighted.reshape(-1))
@@ -157,6 +184,8 @@ class TactileSensor(LeafSystem):
             surface = results.hydroelastic_contact_info(k).contact_surface()
             for f in range(surface.num_faces()):
                 summed[index] += sign * surface.area(f) * np.asarray(surface.face_normal(f))
+        for index, *_, a_normal in self._static:
+            summed[index] += a_normal
         norms = np.linalg.norm(summed, axis=1)
         touching = norms > 0
         summed[touching] /= norms[touching, None]
@@ -172,3 +201,50 @@ class TactileSensor(LeafSystem):
         normal = self.GetOutputPort("normal").Eval(context).reshape(-1, 3)
         return {name: (position[i].copy(), normal[i].copy())
                 for i, name in enumerate(self.region_names) if in_contact[i] > 0}
+
+
+def static_contact_readings(plant, plant_context, query_object, region_geometry: dict,
+                            object_geometry) -> list[tuple]:
+    """The contacts between the object and tactile regions that cannot move
+    relative to it (both bodies welded to the world), for
+    `TactileSensor.set_static_contacts`: (region, force, area, centroid,
+    normal) each. The force of a hydroelastic contact at rest is the
+    pressure field's integral over the contact surface along its normal
+    (no relative velocity: no dissipation, no friction); the pressure is
+    linear on each triangle, so its value at the centroid (the mean of its
+    vertices') is exact for the triangle's integral."""
+    from pydrake.geometry import HydroelasticContactRepresentation
+
+    inspector = query_object.inspector()
+
+    def anchored(geometry) -> bool:
+        return plant.IsAnchored(plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)))
+
+    fixed = {geometry: name for name, geometry in region_geometry.items() if anchored(geometry)}
+    if not fixed or not anchored(object_geometry):
+        return []
+    readings = []
+    for surface in query_object.ComputeContactSurfaces(
+            HydroelasticContactRepresentation.kTriangle):
+        ids = (surface.id_M(), surface.id_N())
+        if object_geometry not in ids:
+            continue
+        region = fixed.get(ids[0]) or fixed.get(ids[1])
+        if region is None:
+            continue
+        # Face normals point out of N into M: robot into object when the
+        # region is N.
+        sign = 1.0 if fixed.get(ids[1]) == region else -1.0
+        mesh, field = surface.tri_mesh_W(), surface.tri_e_MN()
+        force = np.zeros(3)
+        for f in range(mesh.num_triangles()):
+            corners = mesh.element(f)
+            pressure = np.mean([field.EvaluateAtVertex(corners.vertex(i)) for i in range(3)])
+            force += sign * pressure * mesh.area(f) * np.asarray(mesh.face_normal(f))
+        magnitude = float(np.linalg.norm(force))
+        if magnitude <= 0.0:
+            continue
+        readings.append((region, magnitude, float(mesh.total_area()),
+                         np.asarray(mesh.centroid()), force / magnitude))
+    return readings
+

@@ -250,12 +250,10 @@ def _controller(station: Station, scenario: Scenario, config, kinematics, hand, 
     same ports."""
     oracle = getattr(station, "oracle", None)
     if oracle is None:
-        if len(sides) > 1:
-            raise ValueError("world: !Hydroelastic: the physics controller drives one hand; "
-                             "a robot with two runs in world !Kinematic")
         return GraspController(kinematics=kinematics, hand=hand,
                                spaces=spaces, config=config,
-                               probes=scenario.experiment.probes, initial_command=preshape)
+                               probes=scenario.experiment.probes, initial_command=preshape,
+                               sides=sides if len(sides) > 1 else None)
     return KinematicGraspController(
         kinematics=kinematics, hand=hand, spaces=spaces, config=config,
         world=scenario.world, oracle=oracle, probes=scenario.experiment.probes,

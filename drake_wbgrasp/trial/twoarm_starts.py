@@ -119,12 +119,21 @@ def _clearance(station, context, names) -> float:
 
 
 def _depths(station, context, kin, qa) -> dict:
-    """Robot geometry name -> how deep it is inside the object at qa, m."""
+    """Robot geometry name -> how deep it is inside the object at qa, m; a
+    pair of geometries neither of which can move (the object held against
+    the chest on physics) is not the start's to clear."""
     station.set_robot_positions(context, kin.full_positions(qa))
     query = station.query_object(context)
     inspector = query.inspector()
+    plant = kin.plant
+
+    def anchored(geometry) -> bool:
+        return plant.IsAnchored(plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)))
+
     depths = {}
     for pair in query.ComputePointPairPenetration():
+        if anchored(pair.id_A) and anchored(pair.id_B):
+            continue
         for geometry in (pair.id_A, pair.id_B):
             name = inspector.GetName(geometry).split("::")[-1]
             depths[name] = max(depths.get(name, 0.0), pair.depth)

@@ -1,12 +1,16 @@
 """The command `python -m drake_wbgrasp.twoarm`: a two-armed scenario's
-experiments (its `schedules:`), in the kinematic world.
+experiments (its `schedules:`), in the scenario's world: `twoarm_box` and
+`twoarm_drum` are the kinematic world's, `twoarm_box_hydroelastic` and
+`twoarm_drum_hydroelastic` the same on physics (`controller.twoarm_phases`;
+the drum held against the chest at 1 N, docs/twoarm.md "Physics").
 
     python -m drake_wbgrasp.twoarm --scenario-name twoarm_box --workers 2 --out DIR
     python -m drake_wbgrasp.twoarm --scenario-name twoarm_drum --trials 2 --probes 8
+    python -m drake_wbgrasp.twoarm --scenario-name twoarm_drum_hydroelastic --workers 2
 
 The scenario is built in layers as the experiments command builds it (the
-defaults, --scenario-name, --scenario FILE, --scenario-text, then the
-shortcuts). `--record DIR` writes, as the experiments command's does, every
+defaults, --scenario-name, --scenario FILE, --world, --scenario-text, then
+the shortcuts). `--record DIR` writes, as the experiments command's does, every
 trial run (each of --trials of each chosen experiment) as a self-contained
 HTML replay DIR/{experiment}_trial{NNN}.html, running them in this process
 (`visualization.twoarm_replay`: its camera frames both hands). Exit
@@ -28,7 +32,6 @@ from drake_wbgrasp.scenario.schema import (
     scenario_from_layers,
     validate_scenario,
 )
-from drake_wbgrasp.scenario.world import Kinematic
 from drake_wbgrasp.scenario.yaml_layers import YamlLayer
 
 EXIT_BAD_INPUT = 2
@@ -53,6 +56,10 @@ def scenario_parser(prog: str, description: str) -> argparse.ArgumentParser:
     parser.add_argument("--trials", help="trials per experiment")
     parser.add_argument("--probes", help="probes per trial")
     parser.add_argument("--seed", help="random seed (>= 0)")
+    parser.add_argument("--world", metavar="WORLD",
+                        help="the world, with its defaults, applied over --scenario and "
+                        "under --scenario-text: hydroelastic (physics) or kinematic (the "
+                        "scenario's own: the two-armed scenarios name !Kinematic)")
     return parser
 
 
@@ -75,10 +82,14 @@ def load(args) -> tuple:
     Raises:
         InputError: bad input, naming the field.
     """
+    from drake_wbgrasp.experiments.cli import world_option_layer
+
     layers = [named_scenario(args.scenario_name)]
     if args.scenario:
         layers.append(YamlLayer(label=args.scenario, option="--scenario",
                                 filename=args.scenario))
+    if getattr(args, "world", None) is not None:
+        layers.append(world_option_layer(args.world))
     if args.scenario_text:
         layers.append(YamlLayer(label="--scenario-text", option="--scenario-text",
                                 text=args.scenario_text))
@@ -91,9 +102,6 @@ def load(args) -> tuple:
     scenario = validate_scenario(scenario_from_layers(layers), experiments=())
     if not isinstance(scenario.robot, UpperBody):
         raise InputError("robot", type(scenario.robot).__name__, "!UpperBody (two arms)")
-    if not isinstance(scenario.world, Kinematic):
-        raise InputError("world", type(scenario.world).__name__,
-                         "!Kinematic (the two-armed controller runs in the kinematic world)")
     names = [s.name for s in scenario.schedules]
     if not names:
         raise InputError("schedules", "[]", "at least one experiment of the scenario's own")

@@ -4,9 +4,10 @@ where the hands alone do not?
 
     python -m drake_wbgrasp.twoarm.hold --scenario-name twoarm_drum --out DIR
     python -m drake_wbgrasp.twoarm.hold --scenario-name twoarm_box box-sequence --trials 5
+    python -m drake_wbgrasp.twoarm.hold --scenario-name twoarm_drum_hydroelastic --out DIR
 
 The two-arm command's results folder keeps no final grasp, so each trial is
-run again in this process (`TwoArmTrialRunner`, the kinematic world: a
+run again in this process (`TwoArmTrialRunner`, in the scenario's world: a
 trial's result depends only on the seed and its index, the same trial as
 the run's), its final grasp (positions, last command) handed to the
 physics hold test (`trial.hold_test`) on the scenario's robot with the
