@@ -109,6 +109,58 @@ def test_each_hand_reacquires_on_its_own_touch_and_joints():
     assert np.any(touched.qa_command[~right_arm] != free.qa_command[~right_arm])
 
 
+def test_a_sleeve_pressing_ends_its_hands_approach():
+    """The arm's guard: the left forearm's sleeve pressing harder than the
+    displacement's guard ends the left hand's approach at once (its arm's
+    command where the arm is measured, its fingers closing next); the right
+    hand approaches on. A sleeve is an arm region (no hand joint moves it),
+    a fingertip is not."""
+    from drake_wbgrasp.controller.phases import GUARD_FORCE
+
+    grasp, phases = _phases("twoarm_box_hydroelastic")
+    names = grasp.hand.region_names
+    right_arm_regions, left_arm_regions = phases.arm_regions
+    assert left_arm_regions[names.index("left_forearm_sleeve")]
+    assert not left_arm_regions[names.index("left_index_distal")]
+    assert not right_arm_regions[names.index("left_forearm_sleeve")]
+    s = grasp.controller.state(grasp.controller.GetMyContextFromRoot(
+        grasp.diagram.CreateDefaultContext()))
+    kin = grasp.kinematics
+    q = kin.full_positions(s.qa_command)
+    measured = s.qa_command + 0.01 * phases.hand.arm_mask  # the arm lags its command
+    force = np.zeros(len(names))
+    force[names.index("left_forearm_sleeve")] = 2 * GUARD_FORCE
+    positions = np.tile([0.3, 0.1, 0.25], (len(names), 1))
+    phases.hk.measure(q)
+    tick = Tick(time=0.01, q=q, measured=measured, force=force, touching=force > 0.05,
+                space_index=0, contacts=lambda: (positions, positions),
+                positions_only=lambda: positions)
+    new = phases.handler(s.mode)(tick, s)
+    right, left = new.sides
+    assert right.mode == Mode.APPROACH_PALM and left.mode == Mode.CLOSE_FINGERS
+    left_arm = phases.sides[1].hand.arm_mask
+    assert np.allclose(new.qa_command[left_arm], measured[left_arm])
+
+
+def test_the_two_armed_lift_keeps_corners_off_what_it_sensed():
+    """The one-hand lift has no corner bounds; the two-armed lift has the
+    displacement's, from the last probe's contacts (none before any)."""
+    from drake_wbgrasp.controller.probe import ProbeSnapshot
+
+    grasp, phases = _phases("twoarm_box_hydroelastic")
+    s = grasp.controller.state(grasp.controller.GetMyContextFromRoot(
+        grasp.diagram.CreateDefaultContext()))
+    phases.hk.set_configuration(s.qa_command)
+    assert phases.lift_clearance(s) is None  # nothing sensed yet
+    probe = ProbeSnapshot(probe=1, time=0.0, space_index=0, regions=("left_forearm_sleeve",),
+                          positions=np.array([[0.3, 0.1, 0.25]]),
+                          normals=np.array([[0.0, -1.0, 0.0]]), forces=np.array([1.0]),
+                          displacements=np.zeros((1, 3)))
+    clearance = phases.lift_clearance(s.evolve(last_probe=probe))
+    assert clearance is not None and clearance.corners_W.shape[0] == len(grasp.hand.region_names)
+    assert super(type(phases), phases).lift_clearance(s.evolve(last_probe=probe)) is None
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name, experiment, stages", [
     ("twoarm_box_hydroelastic", "box-sequence", ["palms", "thumb_fingers_right+thumb_fingers_left",

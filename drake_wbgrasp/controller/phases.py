@@ -124,6 +124,11 @@ class Phases:
             mask |= ~self.hand.arm_mask
         return mask
 
+    def lift_clearance(self, s: ControllerState):
+        """The lift's corner bounds (`SpeedLaws.corner_clearance`); None:
+        the one-hand lift moves the palm straight back, none needed."""
+        return None
+
     def moves_hand(self, space) -> bool:
         """Whether the space's displacement moves the hand's joints."""
         return bool(space.move_hand)
@@ -361,7 +366,7 @@ class Phases:
         fingers_touch = bool(np.any(tick.touching & self.digit_regions))
         gain = config.rate_gain if fingers_touch else config.lift_rate_gain
         qa, worst, *_ = hk.resolved_rate(s.qa_command, s.targets, hand.arm_mask, gain,
-                                         self.lower, self.upper)
+                                         self.lower, self.upper, self.lift_clearance(s))
         qa, hand_done = self.laws.open_step(s, qa)
         # [ours] A displacement that moves only the arm (palmar) need not
         # wait for the hand to open: it starts once the palm has lifted and

@@ -22,6 +22,19 @@ phases (`phases.Phases`) drive one palm, one arm and one set of fingers.
   (`hand_model.space_joint_mask`: "without significantly moving the arms"
   is the arm's joints held, the wrist's free where the space says so), as
   the kinematic world's two-armed probe does.
+- The arm's guard [ours]: a hand's palm approach (and pivot) ends as soon
+  as a region on its arm (a sleeve: moved by arm joints only) presses
+  harder than `phases.GUARD_FORCE`, the arm's command taken back to where
+  the arm is measured, and its fingers close from there. The one-hand robot
+  has no arm regions; the kinematic world ends every guarded motion where
+  geometry would go inside. Without it a sleeve that holds a palm off the
+  box is pressed on by the approach probe after probe (4.2 mm deep by the
+  third probe of the box's trial 1, found in the first full box run).
+- The lift keeps every tactile corner off the contacts sensed at the
+  last probe, as the displacement does (`SpeedLaws.corner_clearance`): a
+  corner at a sensed contact moves along its plane or away [ours: two palms
+  backing off on arms with sleeves are not a palm moving straight back; in
+  the same trial the lifts pressed the sleeve 3.4 mm in by probe 7].
 - The hug [ours, as the kinematic world's `twoarm_probe`]: in an experiment
   one of whose stages uses the arms' sleeves (the drum's arms and chest),
   each hand's re-acquisition starts by closing its arm: its forearm sleeve's
@@ -82,6 +95,9 @@ class TwoArmPhases(Phases):
             side.sensing = _Closed()
             self.sides.append(side)
         self.own_regions = [own_regions(side.hand) for side in self.sides]
+        # Each hand's arm regions: moved by none of its hand's joints.
+        self.arm_regions = [own & ~side.hand.joint_region_mask[~side.hand.arm_mask].any(axis=0)
+                            for own, side in zip(self.own_regions, self.sides, strict=True)]
         self.own_joints = [side.hand.arm_mask | (side.hand.closing_direction != 0)
                            for side in self.sides]
         names = self.hand.region_names
@@ -101,6 +117,13 @@ class TwoArmPhases(Phases):
     # ------------------------------------------- what differs from one hand
     def displace_mask(self, space) -> np.ndarray:
         return space_joint_mask(space, self.hand)
+
+    def lift_clearance(self, s: ControllerState):
+        """The displacement's corner bounds for the lift too: a tactile
+        corner at a contact sensed at the last probe (a sleeve on the
+        object) moves along its plane or away, never into it."""
+        self.hk.sync()
+        return self.laws.corner_clearance(s)
 
     def moves_hand(self, space) -> bool:
         return bool(self.displace_mask(space)[~self.hand.arm_mask].any())
@@ -166,6 +189,13 @@ class TwoArmPhases(Phases):
             side_tick = self._side_tick(tick, k)
             if side_s.mode == Mode.HUG:
                 new = self.hug_arm(side, self.sleeves[k], side_tick, side_s)
+            elif side_s.mode == Mode.APPROACH_PALM and np.any(
+                    side_tick.force[self.arm_regions[k]] > GUARD_FORCE):
+                qa_arm = np.where(side.hand.arm_mask, tick.measured, side_s.qa_command)
+                new = side.enter(side_s, Mode.CLOSE_FINGERS, tick.time, first_palm_touch=-1.0,
+                                 qa_command=np.clip(qa_arm, side.lower, side.upper),
+                                 stopped=np.zeros_like(side_s.stopped), touch_points=(),
+                                 wrapping=(False,) * len(side.hand.digits))
             else:
                 new = side.handler(side_s.mode)(side_tick, side_s)
             qa = np.where(self.own_joints[k], new.qa_command, qa)
