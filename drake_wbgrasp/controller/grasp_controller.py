@@ -153,6 +153,8 @@ class GraspController(LeafSystem):
             rate = np.zeros_like(new.qa_command)
         else:
             rate = (new.qa_command - s.qa_command) / self._config.period
+            if new.sides:
+                rate[self.phases.switched_joints(s, new)] = 0.0
         state.get_mutable_abstract_state(self._state_index).set_value(new)
         desired = state.get_mutable_discrete_state(self._desired_index).get_mutable_value()
         na = len(rate)

@@ -137,9 +137,9 @@ class ControllerState:
             (None: no fast return, as at the first probe), rad.
         approach_fast: how far the palm may approach fast before slowing
             down (0 at the first probe and after a displacement that ended
-            touching), m.
+            touching), m; (S,) one per hand on a two-handed robot.
         pads_sensed: (2, 3) where the palm pads' points were at sensing,
-            world, m.
+            world, m; (S, 2, 3) on a two-handed robot.
         corners_sensed: (R, 8, 3) every tactile region's corners at
             sensing, world, m.
         approach_travel: how far the palm has approached so far, m.

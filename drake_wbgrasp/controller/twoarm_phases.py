@@ -12,9 +12,10 @@ phases (`phases.Phases`) drive one palm, one arm and one set of fingers.
   reach together, as a person's do; the object is welded in a trial, so
   one hand's touch does not move it under the other]. Each hand runs the
   one-hand phases on its own view of the robot (`robot_description.
-  describe_sides`: its palm, its arm, its closing joints) and sees only its
-  own tactile regions; its commands change only its own joints. The probe
-  is sensed once both hands have closed.
+  describe_sides`: its palm, its arm, its closing joints) and feels only its
+  hand's own tactile regions (its palm's and its digits'; its arm's
+  sleeves are the hug's and the arm guard's); its commands change only its
+  own joints. The probe is sensed once both hands have closed.
 - The lift backs both palms off along their own normals; a return to the
   best grasp holds both palms' three points (`lift_targets`,
   `hold_targets`).
@@ -23,7 +24,7 @@ phases (`phases.Phases`) drive one palm, one arm and one set of fingers.
   is the arm's joints held, the wrist's free where the space says so), as
   the kinematic world's two-armed probe does.
 - The arm's guard [ours]: a hand's palm approach (and pivot) ends as soon
-  as a region on its arm (a sleeve: moved by arm joints only) presses
+  as a region on its arm short of the palm (a sleeve) presses
   harder than `phases.GUARD_FORCE`, the arm's command taken back to where
   the arm is measured, and its fingers close from there. The one-hand robot
   has no arm regions; the kinematic world ends every guarded motion where
@@ -44,9 +45,11 @@ phases (`phases.Phases`) drive one palm, one arm and one set of fingers.
   both), guarded: it ends when the sleeve touches, when any of the hand's
   regions presses harder than `phases.GUARD_FORCE`, or once the sleeve's
   centre has been asked to move `twoarm_probe.HUG_REACH`.
+- A region that no joint moves (the chest) is a constant contact: it is
+  sensed, but the lift, the displacement and the return to the best grasp
+  do not feel it (it would make "nothing touches" false for good).
 
-Sensing, scoring, the search and every rule of the one-hand phases are
-shared unchanged (`sensing.Sensing`).
+Sensing, scoring and the search are shared unchanged (`sensing.Sensing`).
 """
 
 from __future__ import annotations
@@ -95,9 +98,18 @@ class TwoArmPhases(Phases):
             side.sensing = _Closed()
             self.sides.append(side)
         self.own_regions = [own_regions(side.hand) for side in self.sides]
-        # Each hand's arm regions: moved by none of its hand's joints.
-        self.arm_regions = [own & ~side.hand.joint_region_mask[~side.hand.arm_mask].any(axis=0)
-                            for own, side in zip(self.own_regions, self.sides, strict=True)]
+        # Each hand's arm regions (its sleeves): on a link of its arm short of
+        # the palm, moved by none of its hand's joints.
+        self.arm_regions = [
+            own & ~side.hand.joint_region_mask[~side.hand.arm_mask].any(axis=0)
+            & (np.asarray(side.hand.region_body_index) != side.hand.palm_body_index)
+            for own, side in zip(self.own_regions, self.sides, strict=True)]
+        # The hand's own regions less its arm's: what its one-hand phases feel.
+        self.hand_regions = [own & ~arm for own, arm in
+                             zip(self.own_regions, self.arm_regions, strict=True)]
+        # Regions no joint moves (the chest): a constant contact, sensed but
+        # no part of any motion's guard or of "nothing touches".
+        self.fixed_regions = ~self.hand.joint_region_mask.any(axis=0)
         self.own_joints = [side.hand.arm_mask | (side.hand.closing_direction != 0)
                            for side in self.sides]
         names = self.hand.region_names
@@ -112,7 +124,8 @@ class TwoArmPhases(Phases):
     def handler(self, mode: Mode):
         if mode in (Mode.APPROACH_PALM, Mode.CLOSE_FINGERS):
             return self.reacquire
-        return super().handler(mode)
+        phase = super().handler(mode)
+        return lambda tick, s: phase(self._masked(tick, ~self.fixed_regions), s)
 
     # ------------------------------------------- what differs from one hand
     def displace_mask(self, space) -> np.ndarray:
@@ -167,10 +180,11 @@ class TwoArmPhases(Phases):
                               approach_travel=0.0, first_palm_touch=-1.0)
                      for f in fast)
 
-    def _side_tick(self, tick: Tick, k: int) -> Tick:
-        own = self.own_regions[k]
+    @staticmethod
+    def _masked(tick: Tick, felt: np.ndarray) -> Tick:
+        """`tick` with only the `felt` regions' force and touch."""
         return Tick(time=tick.time, q=tick.q, measured=tick.measured,
-                    force=np.where(own, tick.force, 0.0), touching=tick.touching & own,
+                    force=np.where(felt, tick.force, 0.0), touching=tick.touching & felt,
                     space_index=tick.space_index, contacts=tick.contacts,
                     positions_only=tick.positions_only)
 
@@ -186,18 +200,19 @@ class TwoArmPhases(Phases):
                 continue
             side.hk.measure(tick.q)
             side_s = side_s.evolve(qa_command=qa)
-            side_tick = self._side_tick(tick, k)
             if side_s.mode == Mode.HUG:
-                new = self.hug_arm(side, self.sleeves[k], side_tick, side_s)
+                new = self.hug_arm(side, self.sleeves[k],
+                                   self._masked(tick, self.own_regions[k]), side_s)
             elif side_s.mode == Mode.APPROACH_PALM and np.any(
-                    side_tick.force[self.arm_regions[k]] > GUARD_FORCE):
+                    tick.force[self.arm_regions[k]] > GUARD_FORCE):
                 qa_arm = np.where(side.hand.arm_mask, tick.measured, side_s.qa_command)
                 new = side.enter(side_s, Mode.CLOSE_FINGERS, tick.time, first_palm_touch=-1.0,
                                  qa_command=np.clip(qa_arm, side.lower, side.upper),
                                  stopped=np.zeros_like(side_s.stopped), touch_points=(),
                                  wrapping=(False,) * len(side.hand.digits))
             else:
-                new = side.handler(side_s.mode)(side_tick, side_s)
+                new = side.handler(side_s.mode)(self._masked(tick, self.hand_regions[k]),
+                                                side_s)
             qa = np.where(self.own_joints[k], new.qa_command, qa)
             new_sides.append(new)
         if all(side_s.mode == Mode.DONE for side_s in new_sides):
@@ -207,6 +222,17 @@ class TwoArmPhases(Phases):
         mode = Mode.APPROACH_PALM if any(side_s.mode in (Mode.HUG, Mode.APPROACH_PALM)
                                          for side_s in new_sides) else Mode.CLOSE_FINGERS
         return s.evolve(mode=mode, qa_command=qa, sides=tuple(new_sides))
+
+    def switched_joints(self, s: ControllerState, new: ControllerState) -> np.ndarray:
+        """(J,) the joints of every hand whose phase changed this tick (their
+        command steps as a phase's last or first does: no rate is fed
+        forward on them, as on every joint when the whole robot's does)."""
+        switched = np.zeros_like(self.hand.arm_mask)
+        if len(s.sides) == len(new.sides):
+            for k, (old, now) in enumerate(zip(s.sides, new.sides, strict=True)):
+                if old.mode != now.mode:
+                    switched |= self.own_joints[k]
+        return switched
 
     def hug_arm(self, side: Phases, sleeve: int | None, tick: Tick,
                 s: ControllerState) -> ControllerState:
@@ -219,7 +245,7 @@ class TwoArmPhases(Phases):
         if done:
             # Where the arm is, so that no lag is stored against the object.
             qa = np.where(hand.arm_mask, tick.measured, s.qa_command) \
-                if sleeve is not None and tick.touching[sleeve] else s.qa_command
+                if sleeve is not None and tick.force.any() else s.qa_command
             return side.enter(s, Mode.APPROACH_PALM, tick.time, qa_command=qa,
                               approach_travel=0.0)
         hk.sync()

@@ -46,6 +46,11 @@ class TrialRunner:
         self.last_simulator = None
         self._hold_tester = None
 
+    def sim_time_per_probe(self) -> float:
+        """A trial's simulated-time budget per probe, s (a bound on a stuck
+        trial, not a rule of the method)."""
+        return MAX_SIM_TIME_PER_PROBE
+
     def forget_diagrams(self) -> None:
         """Drops the diagrams built so far (a scenario whose object moves
         between trials builds them again)."""
@@ -128,7 +133,7 @@ class TrialRunner:
         self.last_simulator = simulator
         simulator.Initialize()
         probes = self.scenario.experiment.probes
-        t_max = MAX_SIM_TIME_PER_PROBE * probes
+        t_max = self.sim_time_per_probe() * probes
         logger_context = grasp.logger.GetMyContextFromRoot(context)
         plant, robot = station.scene.plant, station.scene.robot
         lower, upper = (plant.GetPositionsFromArray(robot, limits) for limits in

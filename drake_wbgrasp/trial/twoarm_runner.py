@@ -37,6 +37,15 @@ class TwoArmTrialRunner(TrialRunner):
         self._hold_tester = None  # its free object starts where the trial's is
         return initial
 
+    def sim_time_per_probe(self) -> float:
+        """[ours] The one-hand budget for each closing a probe may take (the
+        first and max_reacquire more): a two-armed probe's closing runs the
+        hug, two hands' approaches and closings, and re-acquires when a
+        virtual finger is missing; the kinematic world spends one period a
+        probe whatever the budget."""
+        return super().sim_time_per_probe() * (
+            1 + self.base_scenario.controller.max_reacquire)
+
     def start_configuration(self, grasp, initial: dict, context):
         """Both arms' start (`twoarm_starts.twoarm_start_configuration`)."""
         return twoarm_start_configuration(grasp, self.scenario, initial, context)
