@@ -128,7 +128,8 @@ def test_the_table_counts_holds_per_direction_and_the_reasons_of_the_others():
     (["--trials", "0"], "experiment.trials"),
     (["--scenario-name", "twoarm_drum", "box-sequence"], "EXPERIMENT"),
     (["--scenario-name", "paper"], "robot"),
-    (["--scenario-text", "world: !Hydroelastic {}"], "world"),
+    (["--scenario-text", "world: !Rigid {}"], "world"),
+    (["--world", "rigid"], "--world"),
     (["--out", "FILE"], "--out"),
 ])
 def test_bad_input_exits_2_with_one_line_naming_the_field(argv, field, capsys, tmp_path):
