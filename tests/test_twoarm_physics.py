@@ -4,19 +4,12 @@ and short trials of both experiments with the physics bounds asserted."""
 
 import numpy as np
 import pytest
+from test_twoarm import _scenario  # a named scenario with one text layer
 
 from drake_wbgrasp.controller.phases import Tick
 from drake_wbgrasp.controller.probe import Mode
 from drake_wbgrasp.scenario import schema
 from drake_wbgrasp.twoarm.cli import main
-
-
-def _scenario(name: str, text: str | None = None):
-    layers = [schema.named_scenario(name)]
-    if text:
-        layers.append(schema.YamlLayer(label="--scenario-text", option="--scenario-text",
-                                       text=text))
-    return schema.validate_scenario(schema.scenario_from_layers(layers), experiments=())
 
 
 def _chest(station):
