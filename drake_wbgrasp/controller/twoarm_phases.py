@@ -61,7 +61,7 @@ from drake_wbgrasp.controller.phases import GUARD_FORCE, Phases
 from drake_wbgrasp.controller.probe import ControllerState, Mode, Tick
 from drake_wbgrasp.controller.robot_description import own_regions
 from drake_wbgrasp.controller.speed_laws import SpeedLaws
-from drake_wbgrasp.controller.twoarm_probe import HUG_REACH
+from drake_wbgrasp.controller.twoarm_probe import HUG_REACH, forearm_sleeve, hug_point
 
 
 class _Closed:
@@ -112,14 +112,9 @@ class TwoArmPhases(Phases):
         self.fixed_regions = ~self.hand.joint_region_mask.any(axis=0)
         self.own_joints = [side.hand.arm_mask | (side.hand.closing_direction != 0)
                            for side in self.sides]
-        names = self.hand.region_names
         used = {r for space in self.spaces for r in space.regions()}
         self.hug = any(name.endswith("_sleeve") for name in used)
-        self.sleeves = []
-        for own in self.own_regions:
-            mine = [r for r, name in enumerate(names) if own[r]
-                    and name.endswith("forearm_sleeve")]
-            self.sleeves.append(mine[0] if mine else None)
+        self.sleeves = [forearm_sleeve(self.hand, own) for own in self.own_regions]
 
     def handler(self, mode: Mode):
         if mode in (Mode.APPROACH_PALM, Mode.CLOSE_FINGERS):
@@ -249,10 +244,7 @@ class TwoArmPhases(Phases):
             return side.enter(s, Mode.APPROACH_PALM, tick.time, qa_command=qa,
                               approach_travel=0.0)
         hk.sync()
-        body = hand.region_body_index[sleeve]
-        p_BQ = np.mean(hand.region_corners[sleeve], axis=0)
-        p_WQ = hk.point_world(body, p_BQ)
-        inward = np.array([0.0, -np.sign(p_WQ[1]), 0.0])
+        body, p_BQ, _, inward = hug_point(hk, hand, sleeve)
         points = [(body, p_BQ)] + [(hand.palm_body_index, p) for p in hk.palm_points()]
         velocities = [config.palm_speed * inward] + [np.zeros(3)] * 3
         qa = hk.point_velocity_step(s.qa_command, points, velocities, hand.arm_mask,

@@ -55,6 +55,23 @@ from drake_wbgrasp.controller.probe import MotionTarget
 HUG_REACH = 0.10
 
 
+def forearm_sleeve(hand, own: np.ndarray) -> int | None:
+    """The index of the forearm sleeve among the regions `own` (a hand's
+    view's own regions), or None."""
+    sleeves = [r for r, name in enumerate(hand.region_names)
+               if own[r] and name.endswith("forearm_sleeve")]
+    return sleeves[0] if sleeves else None
+
+
+def hug_point(hk, hand, r: int) -> tuple:
+    """(body index, p_BQ, p_WQ, inward) of sleeve r's centre for a hug: the
+    unit direction toward the robot's midline (its sagittal plane, y = 0),
+    at the scratch context's configuration."""
+    body, p_BQ = hand.region_body_index[r], np.mean(hand.region_corners[r], axis=0)
+    p_WQ = hk.point_world(body, p_BQ)
+    return body, p_BQ, p_WQ, np.array([0.0, -np.sign(p_WQ[1]), 0.0])
+
+
 class TwoArmProbe:
     """Runs one probe of a two-handed robot (see the module).
 
@@ -122,15 +139,11 @@ class TwoArmProbe:
         toward the midline, guarded, on the arm's joints proximal to the
         wrist."""
         hand = side.hand
-        sleeves = [r for r, name in enumerate(hand.region_names)
-                   if side.own[r] and name.endswith("forearm_sleeve")]
-        if not sleeves or self.oracle.feel(qa).touching[sleeves[0]]:
+        r = forearm_sleeve(hand, side.own)
+        if r is None or self.oracle.feel(qa).touching[r]:
             return qa
-        r = sleeves[0]
-        body, p_BQ = hand.region_body_index[r], np.mean(hand.region_corners[r], axis=0)
         side.hk.set_configuration(qa)
-        p_WQ = side.hk.point_world(body, p_BQ)
-        inward = np.array([0.0, -np.sign(p_WQ[1]), 0.0])
+        body, p_BQ, p_WQ, inward = hug_point(side.hk, hand, r)
         target = MotionTarget(hand.region_names[r], body, p_BQ, p_WQ + HUG_REACH * inward,
                               p_WQ)
         palm = side.hk.palm_targets(np.zeros(3))
